@@ -1,0 +1,84 @@
+"""``tether-sim``: run scenarios and static solves from the command line.
+
+    tether-sim run SCENARIO [--set KEY=VALUE ...] [--duration S] [--out DIR]
+    tether-sim static SCENARIO [--set KEY=VALUE ...]
+    tether-sim scenarios
+
+SCENARIO is a YAML path or a bundled name (``tether-sim scenarios`` lists them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from . import __version__
+from .paths import scenarios_dir
+from .physics.errors import SimulationError
+from .scenario import ScenarioError, load
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog='tether-sim', description=__doc__.split('\n\n')[0])
+    ap.add_argument('--version', action='version', version=f'tether-sim {__version__}')
+    sub = ap.add_subparsers(dest='cmd', required=True)
+
+    def common(p: argparse.ArgumentParser) -> None:
+        p.add_argument('scenario', help='scenario YAML path or bundled name, e.g. case_c')
+        p.add_argument('--set', dest='overrides', action='append', default=[],
+                       metavar='KEY=VALUE',
+                       help='override a scenario value, e.g. system.tether.n_segments=220')
+
+    run = sub.add_parser('run', help='simulate a scenario and write summary.json and '
+                         'timeseries.csv')
+    common(run)
+    run.add_argument('--duration', type=float, default=None, metavar='S',
+                     help='simulated time [s] (default: the scenario\'s duration_s)')
+    run.add_argument('--out', type=Path, default=None, metavar='DIR',
+                     help='output directory (default: out/<scenario name>)')
+    run.add_argument('--quiet', action='store_true', help='no progress lines')
+
+    st = sub.add_parser('static', help='print the static equilibrium as JSON')
+    common(st)
+
+    sub.add_parser('scenarios', help='list the bundled scenarios')
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.cmd == 'scenarios':
+            for pth in sorted(scenarios_dir().glob('*.yaml')):
+                print(pth.stem)
+            return 0
+        sc = load(args.scenario, args.overrides)
+        if args.cmd == 'static':
+            from .simulation import static_report
+
+            print(json.dumps(static_report(sc), indent=2))
+            return 0
+        from .simulation import run_batch
+
+        if args.duration is not None and not args.duration > 0:
+            raise ScenarioError(f'--duration must be positive, got {args.duration}')
+        out = args.out if args.out is not None else Path('out') / sc.name
+        if not args.quiet:
+            print(f'tether-sim {__version__}: {sc.name}, N = {sc.system.tether.n_segments}, '
+                  f'dt = {sc.solver.dt_s} s, {args.duration or sc.duration_s} s -> {out}/',
+                  file=sys.stderr)
+        summary = run_batch(sc, out, args.duration, None if args.quiet else sys.stderr)
+        print(json.dumps(summary, indent=2))
+        return 0
+    except ScenarioError as e:
+        print(f'tether-sim: scenario error: {e}', file=sys.stderr)
+        return 2
+    except SimulationError as e:
+        print(f'tether-sim: {e}', file=sys.stderr)
+        return 3
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,144 @@
+"""Parameter dataclasses of the physical system, SI units throughout.
+
+Each field carries ``metadata`` with its unit, allowed range and a one-line description;
+:mod:`tether_sim.scenario` uses it to validate YAML scenarios and to name the offending
+key in errors. The paper's values live in ``config/scenarios/paper_system.yaml``, not here:
+these classes have no physics defaults, only structural ones.
+
+Frames: world x downwind (paper +X), y lateral (paper -Z), z up (paper +Y). Balloon body
+frame FLU (x to the nose, y left, z up), origin at the centre of mass.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+INF = math.inf
+
+
+def p(unit: str, lo: float = -INF, hi: float = INF, doc: str = '', **kw: Any) -> Any:
+    """A dataclass field with unit, range and description metadata."""
+    md = {'unit': unit, 'range': (lo, hi), 'doc': doc}
+    if 'default' in kw:
+        return field(default=kw['default'], metadata=md)
+    if 'default_factory' in kw:
+        return field(default_factory=kw['default_factory'], metadata=md)
+    return field(metadata=md)
+
+
+@dataclass(frozen=True)
+class TetherParams:
+    """Main tether: N rigid cylinders joined by bushings (paper Sec. 2, Table 2)."""
+
+    length_m: float = p('m', 0.0, 1e5, 'unstretched length, anchor to confluence point')
+    n_segments: int = p('-', 1, 20000, 'number of rigid segments N')
+    diameter_bottom_m: float = p('m', 0.0, 10.0, 'diameter at the anchor end')
+    diameter_top_m: float = p('m', 0.0, 10.0, 'diameter at the top end (linear taper)')
+    youngs_modulus_pa: float = p('Pa', 0.0, 1e13, 'E')
+    poisson_ratio: float = p('-', -0.99, 0.5, 'nu (mu in the paper)')
+    density_kg_m3: float = p('kg/m^3', 0.0, 1e5, 'cable material density')
+    joint: Literal['bushing', 'spherical'] = p(
+        '-', doc="'bushing' (6-DOF spring-damper, Eq. 9-13) or 'spherical' (comparison model)")
+    torsion_factor: float = p(
+        '-', 0.0, 10.0, 'k44 relative to G*J/L; the paper\'s Eq. 13 is 0.5 of G*J/L')
+    damping_ratio: float = p(
+        '-', 0.0, 10.0, 'bushing damping as a fraction of critical, per bushing DOF')
+    drag_coefficient: float = p('-', 0.0, 10.0, 'cross-flow drag coefficient C_DT (Eq. 23)')
+    tangential_drag_coefficient: float = p('-', 0.0, 1.0, 'skin-friction coefficient along axis')
+    added_mass_coefficient: float = p(
+        '-', 0.0, 10.0, 'sigma_t: transverse added mass per displaced air mass')
+    tensile_limit_n: float = p('N', 0.0, INF, 'tensile strength (paper Fig. 10: 13.8 kN)')
+    anchor: Literal['spherical', 'clamped'] = p(
+        '-', doc="ground joint: 'spherical' (free rotation) or 'clamped' (cantilever)")
+
+
+@dataclass(frozen=True)
+class AeroFit:
+    """Quadratic fits in angle of attack alpha [deg]: c2 alpha^2 + c1 alpha + c0 (Eq. 19-21)."""
+
+    c2: float = p('1/deg^2')
+    c1: float = p('1/deg')
+    c0: float = p('-')
+
+
+@dataclass(frozen=True)
+class InertiaPaper:
+    """Balloon inertia tensor in the paper's axes (X nose->tail, Y up, Z lateral)."""
+
+    xx: float = p('kg m^2', 0.0, INF)
+    yy: float = p('kg m^2', 0.0, INF)
+    zz: float = p('kg m^2', 0.0, INF)
+    xy: float = p('kg m^2', doc='tensor entry I[X, Y] as printed in Table 3')
+
+
+@dataclass(frozen=True)
+class AddedMass:
+    """Added-mass coefficients (Table 1), multiplying the displaced air (see MODEL.md)."""
+
+    axial: float = p('-', 0.0, 10.0, 'along the hull axis')
+    lateral: float = p('-', 0.0, 10.0, 'across the hull axis')
+    rotational: float = p('-', 0.0, 10.0, 'pitch/yaw, times the displaced-air inertia')
+
+
+@dataclass(frozen=True)
+class BalloonParams:
+    """Rigid-body aerostat (paper Sec. 3, Table 3)."""
+
+    mass_kg: float = p('kg', 0.0, INF)
+    volume_m3: float = p('m^3', 0.0, INF)
+    reference_area_m2: float = p('m^2', 0.0, INF, 'S_b (= V^(2/3) in the paper)')
+    length_m: float = p('m', 0.0, INF, 'L_b, hull length and pitch-moment reference length')
+    inertia_kg_m2: InertiaPaper = p('kg m^2')
+    added_mass: AddedMass = p('-')
+    drag: AeroFit = p('-', doc='C_D(alpha)')
+    lift: AeroFit = p('-', doc='C_L(alpha)')
+    pitch_moment: AeroFit = p('-', doc='C_ma(alpha), nose-up positive')
+    alpha_limit_deg: float = p('deg', 0.0, 90.0, 'fits are clamped to |alpha| <= this')
+    speed_limit_m_s: float = p('m/s', 0.0, INF, 'fit validity; faster air is counted')
+    buoyancy_center_m: tuple[float, float, float] = p(
+        'm', doc='centre of buoyancy in the body frame (FLU); paper: at the CG')
+
+
+@dataclass(frozen=True)
+class BridleParams:
+    """12-line 'umbrella' bridle (paper Fig. 2); geometry is ours (MODEL.md)."""
+
+    n_lines: int = p('-', 1, 64)
+    attach_x_semi_axis_m: float = p('m', 0.0, INF, 'ring of attachment points: x semi-axis')
+    attach_y_semi_axis_m: float = p('m', 0.0, INF, 'ring of attachment points: y semi-axis')
+    attach_z_m: float = p('m', -INF, 0.0, 'ring height in the body frame (negative: below CG)')
+    confluence_z_m: float = p('m', -INF, 0.0, 'confluence point in body frame, below the CG')
+    line_diameter_m: float = p('m', 0.0, 1.0)
+    line_youngs_modulus_pa: float = p('Pa', 0.0, 1e13)
+    line_damping_ratio: float = p('-', 0.0, 10.0, 'per line, against the top segment mass')
+
+
+@dataclass(frozen=True)
+class GroundParams:
+    """Penalty ground contact for tether segments (as MoorDyn's seabed)."""
+
+    stiffness_pa_per_m: float = p('Pa/m', 0.0, INF, 'normal stiffness per contact area')
+    damping_pa_s_per_m: float = p('Pa s/m', 0.0, INF, 'normal damping per contact area')
+    friction_coefficient: float = p('-', 0.0, 10.0, 'Coulomb friction')
+    friction_velocity_m_s: float = p('m/s', 1e-9, INF, 'regularisation speed of friction')
+
+
+@dataclass(frozen=True)
+class EnvironmentParams:
+    air_density_kg_m3: float = p('kg/m^3', 0.0, 10.0)
+    gravity_m_s2: float = p('m/s^2', 0.0, 100.0)
+    ground: GroundParams = p('-')
+    distributed_load_n_per_m: tuple[float, float, float] = p(
+        'N/m', doc='dead load on every segment per unit length, world frame (cantilever test)')
+    tip_load_n: tuple[float, float, float] = p(
+        'N', doc='dead load at the top end of the tether when there is no balloon')
+
+
+@dataclass(frozen=True)
+class SystemParams:
+    tether: TetherParams
+    balloon: BalloonParams | None
+    bridle: BridleParams | None
+    environment: EnvironmentParams

@@ -1,0 +1,178 @@
+"""Quaternion and rotation-vector helpers shared by the kernels.
+
+Quaternions are stored scalar-first, ``(w, x, y, z)``, unit norm, and map body-frame
+vectors to the world frame: ``v_world = R(q) @ v_body``. Orientation is never held as
+Euler angles; roll/pitch/yaw are computed for output only (:func:`ros_rpy`).
+
+Small 3-vectors travel as tuples inside the numba kernels so that no heap allocation
+happens per body per residual evaluation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+SMALL_ANGLE = 1e-6  # Below this rotation angle [rad] series expansions replace the exact forms.
+
+
+@njit(cache=True, inline='always')
+def cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@njit(cache=True, inline='always')
+def dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit(cache=True, inline='always')
+def add(a, b):
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+@njit(cache=True, inline='always')
+def sub(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+@njit(cache=True, inline='always')
+def scale(a, s):
+    return (a[0] * s, a[1] * s, a[2] * s)
+
+
+@njit(cache=True, inline='always')
+def norm(a):
+    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+@njit(cache=True, inline='always')
+def rot(R, v):
+    """R @ v for a (3, 3) array R."""
+    return (R[0, 0] * v[0] + R[0, 1] * v[1] + R[0, 2] * v[2],
+            R[1, 0] * v[0] + R[1, 1] * v[1] + R[1, 2] * v[2],
+            R[2, 0] * v[0] + R[2, 1] * v[1] + R[2, 2] * v[2])
+
+
+@njit(cache=True, inline='always')
+def rot_t(R, v):
+    """R.T @ v for a (3, 3) array R."""
+    return (R[0, 0] * v[0] + R[1, 0] * v[1] + R[2, 0] * v[2],
+            R[0, 1] * v[0] + R[1, 1] * v[1] + R[2, 1] * v[2],
+            R[0, 2] * v[0] + R[1, 2] * v[1] + R[2, 2] * v[2])
+
+
+@njit(cache=True)
+def quat_to_matrix(q, R):
+    """Fill ``R`` (3, 3) with the rotation matrix of unit quaternion ``q`` (w, x, y, z)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    R[0, 1] = 2.0 * (x * y - w * z)
+    R[0, 2] = 2.0 * (x * z + w * y)
+    R[1, 0] = 2.0 * (x * y + w * z)
+    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    R[1, 2] = 2.0 * (y * z - w * x)
+    R[2, 0] = 2.0 * (x * z - w * y)
+    R[2, 1] = 2.0 * (y * z + w * x)
+    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@njit(cache=True)
+def quat_mul(a, b):
+    """Hamilton product a * b of two quaternions given as 4-tuples/arrays."""
+    return (a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+            a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+            a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+            a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0])
+
+
+@njit(cache=True)
+def quat_exp(v):
+    """Unit quaternion of the rotation vector ``v`` [rad]."""
+    th = norm(v)
+    if th < SMALL_ANGLE:
+        s = 0.5 - th * th / 48.0
+        c = 1.0 - th * th / 8.0
+    else:
+        s = math.sin(0.5 * th) / th
+        c = math.cos(0.5 * th)
+    return (c, v[0] * s, v[1] * s, v[2] * s)
+
+
+@njit(cache=True)
+def quat_log(q):
+    """Rotation vector [rad] of unit quaternion ``q``, angle in [0, pi]."""
+    w = q[0]
+    x, y, z = q[1], q[2], q[3]
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    sn = math.sqrt(x * x + y * y + z * z)
+    if sn < SMALL_ANGLE:
+        f = 2.0 / w * (1.0 - sn * sn / (3.0 * w * w)) if w > 0.0 else 2.0
+    else:
+        f = 2.0 * math.atan2(sn, w) / sn
+    return (x * f, y * f, z * f)
+
+
+@njit(cache=True)
+def quat_conj(q):
+    return (q[0], -q[1], -q[2], -q[3])
+
+
+@njit(cache=True)
+def right_jacobian_inv_apply(phi, u):
+    """J_r(phi)^-1 @ u, the inverse right Jacobian of SO(3).
+
+    .. math:: J_r^{-1} = I + \\tfrac12 \\hat\\phi
+              + \\left(\\frac{1}{\\theta^2} - \\frac{1+\\cos\\theta}{2\\theta\\sin\\theta}\\right)
+              \\hat\\phi^2
+    """
+    th = norm(phi)
+    if th < 1e-4:
+        c2 = 1.0 / 12.0 + th * th / 720.0
+    else:
+        c2 = 1.0 / (th * th) - (1.0 + math.cos(th)) / (2.0 * th * math.sin(th))
+    pu = cross(phi, u)
+    ppu = cross(phi, pu)
+    return (u[0] + 0.5 * pu[0] + c2 * ppu[0],
+            u[1] + 0.5 * pu[1] + c2 * ppu[1],
+            u[2] + 0.5 * pu[2] + c2 * ppu[2])
+
+
+def quat_to_matrix_np(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices for quaternions ``q`` of shape (..., 4) (numpy, for outputs)."""
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    R = np.empty(q.shape[:-1] + (3, 3))
+    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    R[..., 0, 1] = 2 * (x * y - w * z)
+    R[..., 0, 2] = 2 * (x * z + w * y)
+    R[..., 1, 0] = 2 * (x * y + w * z)
+    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    R[..., 1, 2] = 2 * (y * z - w * x)
+    R[..., 2, 0] = 2 * (x * z - w * y)
+    R[..., 2, 1] = 2 * (y * z + w * x)
+    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+def ros_rpy(q: np.ndarray) -> tuple[float, float, float]:
+    """Roll, pitch, yaw [rad] (REP 103, intrinsic Z-Y-X) of one unit quaternion (w, x, y, z)."""
+    w, x, y, z = (float(c) for c in q)
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    sp = max(-1.0, min(1.0, 2 * (w * y - z * x)))
+    pitch = math.asin(sp)
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def quat_from_yaw(yaw: float) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation by ``yaw`` [rad] about world z."""
+    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+
+
+def quat_mul_np(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of two quaternions (numpy)."""
+    return np.array(quat_mul(np.asarray(a, float), np.asarray(b, float)))

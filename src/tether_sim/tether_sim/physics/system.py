@@ -1,0 +1,334 @@
+"""The assembled system: tether chain + bridle + balloon, as flat arrays for the kernels.
+
+::
+
+    [anchor] -j0- seg 0 -j1- seg 1 - ... - seg N-1 =bridle= balloon (body N)
+
+:class:`System` turns :class:`~tether_sim.physics.params.SystemParams` into the arrays the
+compiled kernels need, builds initial states, evaluates forces and energies, and extracts
+the per-step outputs (:class:`Snapshot`). It knows nothing about time stepping
+(:mod:`~tether_sim.physics.integrator`) or ROS.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import kernels as K
+from .balloon import added_inertia_body, added_mass_body, inertia_body
+from .bridle import attachment_points, confluence_point, line_stiffness, rest_lengths
+from .bushing import bushing_stiffness, critical_damping, spherical_stiffness
+from .params import SystemParams
+from .rotations import quat_from_yaw, quat_mul_np, quat_to_matrix_np, ros_rpy
+from .wind import CalmAir, WindField
+
+BALLOON_HEADING_RAD = math.pi  # the nose faces the mean wind, which blows along +x
+
+
+@dataclass
+class State:
+    """Positions, orientations and velocities of all bodies (see module docstring).
+
+    r : (B, 3) world positions [m]; q : (B, 4) quaternions (w, x, y, z), body to world;
+    v : (B, 3) world linear velocities [m/s]; w : (B, 3) body angular velocities [rad/s].
+    """
+
+    r: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    w: np.ndarray
+
+    def copy(self) -> State:
+        return State(self.r.copy(), self.q.copy(), self.v.copy(), self.w.copy())
+
+    @property
+    def V(self) -> np.ndarray:
+        """Velocities as one (B, 6) array [v, w]."""
+        return np.hstack([self.v, self.w])
+
+    def is_finite(self) -> bool:
+        return bool(np.isfinite(self.r).all() and np.isfinite(self.q).all()
+                    and np.isfinite(self.v).all() and np.isfinite(self.w).all())
+
+
+@dataclass
+class Snapshot:
+    """Everything the simulator exposes about one instant (world frame unless stated).
+
+    Joint arrays index ``j0`` (anchor) to ``j{N-1}``; joint ``j`` joins body ``j-1`` (or
+    the ground) below to segment ``j`` above, and its wrench is the one the upper body
+    exerts on the lower one, in the lower body's frame (+z along the cable), so
+    ``joint_force[:, 2]`` is the axial tension [N].
+    """
+
+    t: float
+    balloon_position: np.ndarray | None  # (3,) [m]
+    balloon_quaternion: np.ndarray | None  # (4,) (w, x, y, z)
+    balloon_velocity: np.ndarray | None  # (3,) [m/s], world
+    balloon_angular_velocity: np.ndarray | None  # (3,) [rad/s], body frame
+    balloon_acceleration: np.ndarray | None  # (3,) [m/s^2], world
+    balloon_rpy_ros: tuple[float, float, float] | None  # REP 103 roll, pitch, yaw [rad]
+    balloon_paper_angles_deg: tuple[float, float, float] | None  # pitch (nose up +), yaw, roll
+    segment_positions: np.ndarray  # (N, 3) [m]
+    segment_quaternions: np.ndarray  # (N, 4)
+    joint_force: np.ndarray  # (N, 3) [N], joint frame
+    joint_torque: np.ndarray  # (N, 3) [N m], joint frame
+    anchor_force: np.ndarray  # (3,) [N]: force the cable pulls the anchor with, world
+    bridle_tension: np.ndarray  # (n_lines,) [N]
+    balloon_tether_force: np.ndarray | None  # (3,) [N]: bridle force on the balloon, world
+    aero: np.ndarray | None  # (AUX_SIZE,) angle of attack, airspeed, coefficients
+
+    @property
+    def axial_tension(self) -> np.ndarray:
+        """Axial force at every joint [N] (positive = tension), anchor first."""
+        return self.joint_force[:, 2]
+
+
+class System:
+    """Arrays and state helpers of one tethered-balloon (or bare cable) configuration.
+
+    Parameters
+    ----------
+    params : SystemParams
+        The physical system.
+    wind : WindField, optional
+        Air velocity field; still air by default.
+    wind_on_tether, wind_on_balloon : bool
+        Which bodies feel the wind (paper case A: balloon only). Bodies that do not still
+        feel drag from their own motion through still air.
+    """
+
+    def __init__(self, params: SystemParams, wind: WindField | None = None,
+                 wind_on_tether: bool = True, wind_on_balloon: bool = True) -> None:
+        self.params = params
+        self.wind: WindField = wind if wind is not None else CalmAir()
+        tp = params.tether
+        env = params.environment
+        self.has_balloon = params.balloon is not None
+        if self.has_balloon and params.bridle is None:
+            raise ValueError('a balloon needs a bridle')
+        n = tp.n_segments
+        self.n_seg = n
+        self.n_bodies = n + (1 if self.has_balloon else 0)
+        B = self.n_bodies
+        L = tp.length_m / n
+        self.seg_length = L
+        rho = env.air_density_kg_m3
+
+        s_mid = (np.arange(n) + 0.5) * L
+        s_joint = np.arange(n) * L
+        taper = (tp.diameter_top_m - tp.diameter_bottom_m) / tp.length_m
+        self.diam = tp.diameter_bottom_m + taper * s_mid
+        d_joint = tp.diameter_bottom_m + taper * s_joint
+
+        self.mass = np.zeros(B)
+        self.inertia = np.zeros((B, 3, 3))
+        self.madd = np.zeros((B, 3))
+        seg_vol = math.pi * self.diam ** 2 / 4 * L
+        self.mass[:n] = tp.density_kg_m3 * seg_vol
+        i_tr = self.mass[:n] * (3 * (self.diam / 2) ** 2 + L * L) / 12
+        i_ax = self.mass[:n] * self.diam ** 2 / 8
+        self.inertia[:n, 0, 0] = i_tr
+        self.inertia[:n, 1, 1] = i_tr
+        self.inertia[:n, 2, 2] = i_ax
+        self.madd[:n, 0] = tp.added_mass_coefficient * rho * seg_vol
+        self.madd[:n, 1] = tp.added_mass_coefficient * rho * seg_vol
+
+        # joints: j0 anchor (ground -> seg 0), j (seg j-1 -> seg j)
+        self.jK = np.zeros((n, 6))
+        self.jC = np.zeros((n, 6))
+        for j in range(n):
+            if j == 0:
+                if tp.anchor == 'clamped':
+                    k = bushing_stiffness(tp.youngs_modulus_pa, tp.poisson_ratio, d_joint[0], L,
+                                          tp.torsion_factor)
+                else:
+                    k = spherical_stiffness(tp.youngs_modulus_pa, d_joint[0], L)
+                m_eff = self.mass[0]
+                i_eff = np.diag(self.inertia[0]).copy()
+            else:
+                if tp.joint == 'bushing':
+                    k = bushing_stiffness(tp.youngs_modulus_pa, tp.poisson_ratio, d_joint[j], L,
+                                          tp.torsion_factor)
+                else:
+                    k = spherical_stiffness(tp.youngs_modulus_pa, d_joint[j], L)
+                ma, mb = self.mass[j - 1], self.mass[j]
+                m_eff = ma * mb / (ma + mb)
+                ia, ib = np.diag(self.inertia[j - 1]), np.diag(self.inertia[j])
+                i_eff = ia * ib / (ia + ib)
+            self.jK[j] = k
+            self.jC[j] = critical_damping(k, m_eff, i_eff, tp.damping_ratio)
+
+        sp = np.zeros(K.SP_SIZE)
+        sp[K.SP_L] = L
+        sp[K.SP_RHO] = rho
+        sp[K.SP_G] = env.gravity_m_s2
+        sp[K.SP_CDT] = tp.drag_coefficient
+        sp[K.SP_CFT] = tp.tangential_drag_coefficient
+        gp = env.ground
+        sp[K.SP_KB] = gp.stiffness_pa_per_m
+        sp[K.SP_CB] = gp.damping_pa_s_per_m
+        sp[K.SP_MU] = gp.friction_coefficient
+        sp[K.SP_VEPS] = gp.friction_velocity_m_s
+        sp[K.SP_DIST:K.SP_DIST + 3] = env.distributed_load_n_per_m
+        sp[K.SP_TIP:K.SP_TIP + 3] = env.tip_load_n
+
+        if self.has_balloon:
+            bp = params.balloon
+            br = params.bridle
+            assert bp is not None and br is not None
+            nb = n
+            self.mass[nb] = bp.mass_kg
+            self.inertia[nb] = inertia_body(bp) + added_inertia_body(bp, rho)
+            self.madd[nb] = added_mass_body(bp, rho)
+            sp[K.SP_HAS_BALLOON] = 1.0
+            sp[K.SP_BVOL] = bp.volume_m3
+            sp[K.SP_BAREA] = bp.reference_area_m2
+            sp[K.SP_BLEN] = bp.length_m
+            sp[K.SP_ALIM] = bp.alpha_limit_deg
+            sp[K.SP_VLIM] = bp.speed_limit_m_s
+            sp[K.SP_AERO:K.SP_AERO + 9] = [bp.drag.c2, bp.drag.c1, bp.drag.c0,
+                                           bp.lift.c2, bp.lift.c1, bp.lift.c0,
+                                           bp.pitch_moment.c2, bp.pitch_moment.c1,
+                                           bp.pitch_moment.c0]
+            sp[K.SP_CB_OFF:K.SP_CB_OFF + 3] = bp.buoyancy_center_m
+            self.att = attachment_points(br)
+            self.l0 = rest_lengths(br)
+            self.lk = line_stiffness(br)
+            m_top = self.mass[n - 1]
+            self.lc = 2.0 * br.line_damping_ratio * np.sqrt(self.lk * m_top / br.n_lines)
+            self.confluence_body = confluence_point(br)
+        else:
+            self.att = np.zeros((1, 3))
+            self.l0 = np.zeros(1)
+            self.lk = np.zeros(1)
+            self.lc = np.zeros(1)
+            self.confluence_body = np.zeros(3)
+        self.sp = sp
+
+        self.wind_mask = np.zeros(B, dtype=bool)
+        self.wind_mask[:n] = wind_on_tether
+        if self.has_balloon:
+            self.wind_mask[n] = wind_on_balloon
+
+        # work and output arrays shared with the kernels
+        self.F = np.zeros((B, 6))
+        self.Rw = np.zeros((B, 3, 3))
+        self.Tw = np.zeros((B, 3))
+        self.jf = np.zeros((n, 3))
+        self.jt = np.zeros((n, 3))
+        self.bt = np.zeros(len(self.l0))
+        self.aux = np.zeros(K.AUX_SIZE)
+
+    # ----------------------------------------------------------------------------------
+    @property
+    def model_args(self) -> tuple:
+        """Model arrays in the order the residual/jacobian kernels expect."""
+        return (self.n_seg, self.sp, self.diam, self.mass, self.inertia, self.madd,
+                self.jK, self.jC, self.att, self.l0, self.lk, self.lc)
+
+    def wind_at(self, r: np.ndarray, t: float) -> np.ndarray:
+        """Air velocity at the body reference points, zero where the body is masked."""
+        u = np.asarray(self.wind.velocity(r, t), dtype=float)
+        if u.shape != r.shape:
+            raise ValueError(f'wind field returned shape {u.shape}, expected {r.shape}')
+        return u * self.wind_mask[:, None]
+
+    def forces(self, state: State, t: float, wind: np.ndarray | None = None) -> np.ndarray:
+        """Generalised forces (B, 6): world force [N], body torque [N m]."""
+        u = self.wind_at(state.r, t) if wind is None else wind
+        K.forces(state.r, state.q, state.v, state.w, u, self.n_seg, self.sp, self.diam,
+                 self.mass, self.jK, self.jC, self.att, self.l0, self.lk, self.lc,
+                 self.F, self.Rw, self.Tw, self.jf, self.jt, self.bt, self.aux)
+        return self.F.copy()
+
+    # ----------------------------------------------------------------------------------
+    def straight_state(self, tilt_rad: float = 0.0, heading_rad: float = 0.0) -> State:
+        """Straight, unstretched tether from the anchor, tilted by ``tilt_rad`` from
+        vertical towards ``heading_rad`` (from +x); balloon on top in design attitude."""
+        n, L = self.n_seg, self.seg_length
+        B = self.n_bodies
+        axis = np.array([math.sin(tilt_rad) * math.cos(heading_rad),
+                         math.sin(tilt_rad) * math.sin(heading_rad), math.cos(tilt_rad)])
+        r = np.zeros((B, 3))
+        q = np.zeros((B, 4))
+        r[:n] = ((np.arange(n) + 0.5) * L)[:, None] * axis[None, :]
+        # rotation taking +z to axis
+        rv = np.cross([0.0, 0.0, 1.0], axis)
+        s = np.linalg.norm(rv)
+        if s > 1e-12:
+            ang = math.atan2(s, axis[2])
+            rv = rv / s * ang
+            qt = np.array([math.cos(ang / 2), *(math.sin(ang / 2) * rv / ang)])
+        else:
+            qt = np.array([1.0, 0.0, 0.0, 0.0])
+        q[:n] = qt
+        if self.has_balloon:
+            top = n * L * axis
+            q[n] = quat_from_yaw(BALLOON_HEADING_RAD)
+            Rb = quat_to_matrix_np(q[n])
+            r[n] = top - Rb @ self.confluence_body
+        return State(r, q, np.zeros((B, 3)), np.zeros((B, 3)))
+
+    def kinetic_energy(self, state: State) -> float:
+        """Kinetic energy [J] including added mass and added inertia."""
+        R = quat_to_matrix_np(state.q)
+        vb = np.einsum('bji,bj->bi', R, state.v)
+        e = 0.5 * np.sum(self.mass * np.sum(state.v ** 2, axis=1))
+        e += 0.5 * np.sum(self.madd * vb ** 2)
+        e += 0.5 * np.einsum('bi,bij,bj->', state.w, self.inertia, state.w)
+        return float(e)
+
+    def potential_energy(self, state: State) -> float:
+        """Potential energy [J]: gravity and air buoyancy, springs, ground, dead loads."""
+        return float(K.potential_energy(state.r, state.q, self.n_seg, self.sp, self.diam,
+                                        self.mass, self.jK, self.att, self.l0, self.lk))
+
+    def snapshot(self, state: State, t: float, accel: np.ndarray | None = None,
+                 wind: np.ndarray | None = None) -> Snapshot:
+        """Evaluate forces at ``state`` and package the outputs."""
+        self.forces(state, t, wind)
+        n = self.n_seg
+        bal = self.has_balloon
+        anchor = self.jf[0].copy()  # force on the ground; the frame of j0 is the world frame
+        if bal:
+            qb = state.q[n].copy()
+            Rb = quat_to_matrix_np(qb)
+            rpy = ros_rpy(qb)
+            ref = quat_from_yaw(BALLOON_HEADING_RAD)
+            # deviation from the nose-upwind reference heading, for the paper's angles
+            dev = np.array([ref[0], -ref[1], -ref[2], -ref[3]])
+            dq = quat_mul_np(dev, qb)
+            droll, dpitch, dyaw = ros_rpy(dq)
+            paper = (-math.degrees(dpitch), math.degrees(dyaw), math.degrees(droll))
+            u = state.r[n] + self.att @ Rb.T - self.top_point(state)
+            u /= np.linalg.norm(u, axis=1)[:, None]
+            btf = -(self.bt[:, None] * u).sum(axis=0)
+        return Snapshot(
+            t=t,
+            balloon_position=state.r[n].copy() if bal else None,
+            balloon_quaternion=qb if bal else None,
+            balloon_velocity=state.v[n].copy() if bal else None,
+            balloon_angular_velocity=state.w[n].copy() if bal else None,
+            balloon_acceleration=(accel[n, :3].copy() if (bal and accel is not None)
+                                  else (np.zeros(3) if bal else None)),
+            balloon_rpy_ros=rpy if bal else None,
+            balloon_paper_angles_deg=paper if bal else None,
+            segment_positions=state.r[:n].copy(),
+            segment_quaternions=state.q[:n].copy(),
+            joint_force=self.jf.copy(),
+            joint_torque=self.jt.copy(),
+            anchor_force=anchor,
+            bridle_tension=self.bt.copy() if bal else np.zeros(0),
+            balloon_tether_force=btf if bal else None,
+            aero=self.aux.copy() if bal else None,
+        )
+
+    def top_point(self, state: State) -> np.ndarray:
+        """Top end of the tether (the confluence point) [m]."""
+        s = self.n_seg - 1
+        return state.r[s] + quat_to_matrix_np(state.q[s]) @ np.array(
+            [0.0, 0.0, self.seg_length / 2])

@@ -1,0 +1,315 @@
+"""Scenarios: YAML files -> frozen, validated dataclasses.
+
+A scenario file may start with ``extends: <bundled name or path>``; its keys are merged
+over the base recursively (mappings merge, everything else replaces). ``--set`` overrides
+use dotted keys (``system.tether.n_segments=220``, ``wind.gusts.0.direction_deg=10``).
+Every key is checked once, at load: an unknown key, a wrong type or an out-of-range value
+raises :class:`ScenarioError` naming the key, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from .paths import scenarios_dir
+from .physics.params import SystemParams, p
+
+
+class ScenarioError(ValueError):
+    """A scenario file or override is invalid; the message names the key."""
+
+
+@dataclass(frozen=True)
+class SolverParams:
+    dt_s: float = p('s', 1e-6, 10.0, 'output and nominal integration step')
+    output_every: int = p('-', 1, 10**9, 'record every n-th step to timeseries.csv')
+    atol_lin_m_s: float = p('m/s', 1e-12, 1.0, 'Newton tolerance on linear velocities')
+    atol_ang_rad_s: float = p('rad/s', 1e-12, 10.0, 'Newton tolerance on angular velocities')
+    rtol: float = p('-', 0.0, 0.1, 'relative Newton tolerance')
+
+
+@dataclass(frozen=True)
+class ProfileParams:
+    type: Literal['none', 'uniform', 'log'] = p('-', doc="'none', 'uniform' or 'log' (Eq. 26)")
+    speed_m_s: float = p('m/s', 0.0, 100.0, 'uniform speed', default=0.0)
+    direction_deg: float = p('deg', -360.0, 360.0, 'blows towards, from +x to +y', default=0.0)
+    friction_velocity_m_s: float = p('m/s', 0.0, 10.0, 'u* (log)', default=0.4186)
+    von_karman: float = p('-', 0.01, 1.0, 'K_a (log)', default=0.4)
+    charnock: float = p('-', 1e-6, 1.0, 'A_c (log)', default=0.014)
+    reference_height_m: float = p('m', 0.0, 1000.0, 'constant below this (log)', default=10.0)
+
+
+@dataclass(frozen=True)
+class GustParams:
+    type: Literal['constant', 'gaussian'] = p('-', doc="'constant' (Eq. 28) or 'gaussian' (Eq. 29)")
+    amplitude_m_s: float = p('m/s', -100.0, 100.0)
+    z_min_m: float = p('m', -math.inf, math.inf, 'band bottom', default=300.0)
+    z_max_m: float = p('m', -math.inf, math.inf, 'band top', default=math.inf)
+    direction_deg: float = p('deg', -360.0, 360.0, 'from the +x axis towards +y', default=0.0)
+    t_on_s: float = p('s', -math.inf, math.inf, 'constant: ramp-up start', default=0.0)
+    rise_s: float = p('s', 0.0, math.inf, 'constant: ramp-up duration', default=2.0)
+    t_off_s: float = p('s', -math.inf, math.inf, 'constant: ramp-down start', default=62.0)
+    fall_s: float = p('s', 0.0, math.inf, 'constant: ramp-down duration', default=2.0)
+    t_center_s: float = p('s', -math.inf, math.inf, 'gaussian: centre time', default=30.0)
+    sigma_s: float = p('s', 1e-6, math.inf, 'gaussian: width', default=1.0)
+
+
+@dataclass(frozen=True)
+class WindParams:
+    applies_to: tuple[Literal['balloon', 'tether'], ...] = p('-', doc='bodies that feel the wind')
+    profile: ProfileParams = p('-')
+    gusts: tuple[GustParams, ...] = p('-', default=())
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str = p('-')
+    duration_s: float = p('s', 0.0, 1e7)
+    initial_state: Literal['rest', 'static', 'straight'] = p(
+        '-', doc="'rest': calm-air equilibrium, wind switched on at t = 0; 'static': "
+        "equilibrium under the wind at t = 0; 'straight': unstretched vertical line")
+    solver: SolverParams = p('-')
+    system: SystemParams = p('-')
+    wind: WindParams = p('-')
+    description: str = p('-', default='')
+    source: str = field(default='', metadata={'internal': True})
+
+
+# ------------------------------------------------------------------------------------------
+def _type_name(tp: Any) -> str:
+    if dataclasses.is_dataclass(tp):
+        return 'mapping'
+    origin = typing.get_origin(tp)
+    if origin is Literal:
+        return ' | '.join(repr(a) for a in typing.get_args(tp))
+    if origin is tuple:
+        return 'list'
+    return getattr(tp, '__name__', str(tp))
+
+
+def _convert(value: Any, tp: Any, key: str, md: dict[str, Any]) -> Any:
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if value is None:
+            if len(args) < len(typing.get_args(tp)):
+                return None
+            raise ScenarioError(f'{key}: must not be null')
+        return _convert(value, args[0], key, md)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ScenarioError(f'{key}: expected a mapping, got {type(value).__name__} '
+                                f'{value!r}')
+        return _build(tp, value, key)
+    if origin is Literal:
+        allowed = typing.get_args(tp)
+        if value not in allowed:
+            raise ScenarioError(f'{key}: {value!r} is not one of {list(allowed)}')
+        return value
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            raise ScenarioError(f'{key}: expected a list, got {type(value).__name__} {value!r}')
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(v, args[0], f'{key}.{i}', md) for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ScenarioError(f'{key}: expected {len(args)} values, got {len(value)}')
+        return tuple(_convert(v, a, f'{key}.{i}', md) for i, (v, a) in enumerate(zip(value, args)))
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if isinstance(value, str) and value.strip().lower() in ('inf', '+inf', '.inf'):
+                value = math.inf
+            else:
+                hint = ''
+                if isinstance(value, str):
+                    try:
+                        float(value)
+                        hint = ' (YAML needs a sign in the exponent, e.g. 1.1e+11)'
+                    except ValueError:
+                        pass
+                raise ScenarioError(f'{key}: expected a number, got {type(value).__name__} '
+                                    f'{value!r}{hint}')
+        value = float(value)
+        if math.isnan(value):
+            raise ScenarioError(f'{key}: NaN is not allowed')
+        _check_range(value, key, md)
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ScenarioError(f'{key}: expected an integer, got {type(value).__name__} '
+                                f'{value!r}')
+        _check_range(value, key, md)
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ScenarioError(f'{key}: expected a string, got {type(value).__name__}')
+        return value
+    raise ScenarioError(f'{key}: unsupported type {tp!r}')  # pragma: no cover
+
+
+def _check_range(value: float, key: str, md: dict[str, Any]) -> None:
+    lo, hi = md.get('range', (-math.inf, math.inf))
+    if not (lo <= value <= hi):
+        unit = md.get('unit', '')
+        raise ScenarioError(f'{key}: {value!r} is outside the allowed range [{lo}, {hi}]'
+                            f'{" " + unit if unit and unit != "-" else ""}')
+
+
+def _build(cls: Any, data: dict[str, Any], prefix: str) -> Any:
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if not f.metadata.get('internal')}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        k = f'{prefix}.{unknown[0]}' if prefix else unknown[0]
+        raise ScenarioError(f'unknown key {k!r}; allowed here: {sorted(fields)}')
+    kwargs = {}
+    for name, f in fields.items():
+        key = f'{prefix}.{name}' if prefix else name
+        if name not in data:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise ScenarioError(f'missing key {key!r} ({f.metadata.get("doc", "")})'.strip())
+            continue
+        kwargs[name] = _convert(data[name], hints[name], key, dict(f.metadata))
+    return cls(**kwargs)
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def resolve_path(name_or_path: str | Path, relative_to: Path | None = None) -> Path:
+    """A scenario path, or a bundled scenario's name (``case_c``) -> path."""
+    s = str(name_or_path)
+    cand = Path(s)
+    if relative_to is not None and not cand.is_absolute() and (relative_to / cand).is_file():
+        return relative_to / cand
+    if cand.is_file():
+        return cand
+    bundled = scenarios_dir() / (s if s.endswith('.yaml') else f'{s}.yaml')
+    if bundled.is_file():
+        return bundled
+    names = ', '.join(sorted(x.stem for x in scenarios_dir().glob('*.yaml')))
+    raise ScenarioError(f'no scenario {s!r}: not a file, nor a bundled scenario ({names})')
+
+
+def load_raw(name_or_path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """Load a scenario file with its ``extends`` chain merged, without validation."""
+    path = resolve_path(name_or_path, _seen[-1].parent if _seen else None).resolve()
+    if path in _seen:
+        raise ScenarioError(f'{path}: circular extends chain')
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ScenarioError(f'{path}: not valid YAML: {e}') from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ScenarioError(f'{path}: top level must be a mapping')
+    base = data.pop('extends', None)
+    if base is not None:
+        data = _merge(load_raw(base, _seen + (path,)), data)
+    return data
+
+
+def apply_set(data: dict[str, Any], assignment: str) -> dict[str, Any]:
+    """Apply one ``KEY=VALUE`` override (dotted key, YAML value) to raw scenario data."""
+    if '=' not in assignment:
+        raise ScenarioError(f'--set {assignment!r}: expected KEY=VALUE')
+    key, raw = assignment.split('=', 1)
+    key = key.strip()
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ''
+    except yaml.YAMLError as e:
+        raise ScenarioError(f'--set {key}: cannot parse value {raw!r}: {e}') from None
+    out = copy.deepcopy(data)
+    node: Any = out
+    parts = key.split('.')
+    for i, part in enumerate(parts[:-1]):
+        where = '.'.join(parts[:i + 1])
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ScenarioError(f'--set {key}: {where!r} is not an index of a list of '
+                                    f'{len(node)}')
+            node = node[int(part)]
+        elif isinstance(node, dict):
+            if part not in node or node[part] is None:
+                node[part] = {}
+            node = node[part]
+        else:
+            raise ScenarioError(f'--set {key}: {where!r} is not a mapping')
+    last = parts[-1]
+    if isinstance(node, list):
+        if not last.isdigit() or int(last) >= len(node):
+            raise ScenarioError(f'--set {key}: bad list index {last!r}')
+        node[int(last)] = value
+    else:
+        node[last] = value
+    return out
+
+
+def from_dict(data: dict[str, Any], source: str = '') -> Scenario:
+    """Validate raw scenario data into a :class:`Scenario`."""
+    try:
+        sc = _build(Scenario, data, '')
+    except ScenarioError as e:
+        raise ScenarioError(f'{source}: {e}' if source else str(e)) from None
+    sc = dataclasses.replace(sc, source=source)
+    _cross_checks(sc)
+    return sc
+
+
+def _cross_checks(sc: Scenario) -> None:
+    s = sc.system
+    where = f'{sc.source}: ' if sc.source else ''
+    if (s.balloon is None) != (s.bridle is None):
+        raise ScenarioError(f'{where}system.balloon and system.bridle must both be set or both '
+                            'be null')
+    if s.balloon is None and 'balloon' in sc.wind.applies_to:
+        raise ScenarioError(f"{where}wind.applies_to: 'balloon' given but system.balloon is null")
+    if s.balloon is not None and any(s.environment.tip_load_n):
+        raise ScenarioError(f'{where}system.environment.tip_load_n: only allowed without a '
+                            'balloon')
+    for i, g in enumerate(sc.wind.gusts):
+        if g.z_max_m < g.z_min_m:
+            raise ScenarioError(f'{where}wind.gusts.{i}: z_max_m < z_min_m')
+        if g.type == 'constant' and g.t_off_s < g.t_on_s + g.rise_s:
+            raise ScenarioError(f'{where}wind.gusts.{i}.t_off_s: ramp-down starts before the '
+                                'ramp-up ends')
+
+
+def load(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """Load, merge ``extends``, apply ``--set`` overrides and validate."""
+    path = resolve_path(name_or_path)
+    data = load_raw(path)
+    for a in overrides:
+        data = apply_set(data, a)
+    return from_dict(data, source=str(path))
+
+
+def to_dict(sc: Scenario) -> dict[str, Any]:
+    """Plain-data form of a validated scenario (for summaries and recordings)."""
+    def conv(x: Any) -> Any:
+        if dataclasses.is_dataclass(x) and not isinstance(x, type):
+            return {f.name: conv(getattr(x, f.name)) for f in dataclasses.fields(x)
+                    if not f.metadata.get('internal')}
+        if isinstance(x, tuple):
+            return [conv(v) for v in x]
+        if isinstance(x, float) and math.isinf(x):
+            return 'inf' if x > 0 else '-inf'
+        return x
+    return conv(sc)
