@@ -35,7 +35,7 @@ def _parser() -> argparse.ArgumentParser:
                          'timeseries.csv')
     common(run)
     run.add_argument('--duration', type=float, default=None, metavar='S',
-                     help='simulated time [s] (default: the scenario\'s duration_s)')
+                     help="simulated time [s] (default: the scenario's duration_s)")
     run.add_argument('--out', type=Path, default=None, metavar='DIR',
                      help='output directory (default: out/<scenario name>)')
     run.add_argument('--quiet', action='store_true', help='no progress lines')

@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -22,6 +23,24 @@ import yaml
 
 from .paths import scenarios_dir
 from .physics.params import SystemParams, p
+
+
+class _Loader(yaml.SafeLoader):
+    """Safe YAML loader that also reads ``1e-9`` and ``1.1e11`` as floats (YAML 1.2 style)."""
+
+
+_Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$""", re.X),
+    list('-+0123456789.'))
+
+
+def _yaml(text: str) -> Any:
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
 
 
 class ScenarioError(ValueError):
@@ -50,7 +69,8 @@ class ProfileParams:
 
 @dataclass(frozen=True)
 class GustParams:
-    type: Literal['constant', 'gaussian'] = p('-', doc="'constant' (Eq. 28) or 'gaussian' (Eq. 29)")
+    type: Literal['constant', 'gaussian'] = p(
+        '-', doc="'constant' (Eq. 28) or 'gaussian' (Eq. 29)")
     amplitude_m_s: float = p('m/s', -100.0, 100.0)
     z_min_m: float = p('m', -math.inf, math.inf, 'band bottom', default=300.0)
     z_max_m: float = p('m', -math.inf, math.inf, 'band top', default=math.inf)
@@ -123,7 +143,8 @@ def _convert(value: Any, tp: Any, key: str, md: dict[str, Any]) -> Any:
             return tuple(_convert(v, args[0], f'{key}.{i}', md) for i, v in enumerate(value))
         if len(value) != len(args):
             raise ScenarioError(f'{key}: expected {len(args)} values, got {len(value)}')
-        return tuple(_convert(v, a, f'{key}.{i}', md) for i, (v, a) in enumerate(zip(value, args)))
+        pairs = enumerate(zip(value, args, strict=True))
+        return tuple(_convert(v, a, f'{key}.{i}', md) for i, (v, a) in pairs)
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             if isinstance(value, str) and value.strip().lower() in ('inf', '+inf', '.inf'):
@@ -213,7 +234,7 @@ def load_raw(name_or_path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str
     if path in _seen:
         raise ScenarioError(f'{path}: circular extends chain')
     try:
-        data = yaml.safe_load(path.read_text())
+        data = _yaml(path.read_text())
     except yaml.YAMLError as e:
         raise ScenarioError(f'{path}: not valid YAML: {e}') from None
     if data is None:
@@ -233,7 +254,7 @@ def apply_set(data: dict[str, Any], assignment: str) -> dict[str, Any]:
     key, raw = assignment.split('=', 1)
     key = key.strip()
     try:
-        value = yaml.safe_load(raw) if raw.strip() else ''
+        value = _yaml(raw) if raw.strip() else ''
     except yaml.YAMLError as e:
         raise ScenarioError(f'--set {key}: cannot parse value {raw!r}: {e}') from None
     out = copy.deepcopy(data)

@@ -147,7 +147,8 @@ class BDF2Integrator:
             raise SimulationError(self.t, 'band solve', f'dgbtrs info {info}')
         return x.reshape(-1, 6)
 
-    def _jacobian(self, V, r_t, q_n, xi_t, V_t, gamma, wind) -> bool:
+    def _jacobian(self, V: np.ndarray, r_t: np.ndarray, q_n: np.ndarray, xi_t: np.ndarray,
+                  V_t: np.ndarray, gamma: float, wind: np.ndarray) -> bool:
         s = self.system
         K.residual(V, r_t, q_n, xi_t, V_t, gamma, wind, *s.model_args, self._G0, self._r,
                    self._q, s.F, s.Rw, s.Tw, s.jf, s.jt, s.bt, s.aux)
@@ -193,7 +194,7 @@ class BDF2Integrator:
         q_n = st.q
 
         fresh = False
-        for attempt in range(2):
+        for _attempt in range(2):
             if self._lu is None or self._refresh or abs(gamma - self._lu_gamma) > 1e-14 * gamma:
                 K.advance(V, r_t, q_n, xi_t, gamma, self._r, self._q)
                 wind = s.wind_at(self._r, t1)
@@ -224,11 +225,13 @@ class BDF2Integrator:
             self.counters.aero_out_of_range += 1
         return True, '', it
 
-    def _newton(self, V, r_t, q_n, xi_t, V_t, gamma, t1):
+    def _newton(self, V: np.ndarray, r_t: np.ndarray, q_n: np.ndarray, xi_t: np.ndarray,
+                V_t: np.ndarray, gamma: float,
+                t1: float) -> tuple[bool, str, int, np.ndarray, np.ndarray]:
         s = self.system
         G = self._G
-        d_old = None
-        wind = None
+        d_old: float | None = None
+        wind = np.zeros_like(V[:, :3])
         for k in range(NEWTON_MAXITER):
             K.advance(V, r_t, q_n, xi_t, gamma, self._r, self._q)
             wind = s.wind_at(self._r, t1)

@@ -71,6 +71,8 @@ AUX_CM = 5
 AUX_OUT_OF_RANGE = 6  # 1.0 when alpha was clamped or speed exceeded the fit range
 AUX_SIZE = 7
 
+SLACK_RAMP = 1e-3  # Stretch or penetration [m] over which contact/line damping fades in.
+
 KL = 11  # sub-diagonals of the Newton matrix
 KU = 11  # super-diagonals of the Newton matrix
 NDOF = 6  # degrees of freedom per body
@@ -200,7 +202,7 @@ def forces(r, q, v, w, wind, n_seg, sp, diam, mass, jK, jC, att, l0, lk, lc,
         pen = 0.5 * D - r[i, 2]
         if pen > 0.0 and kb > 0.0:
             area = D * L
-            fn = area * (kb * pen - cbg * v[i, 2])
+            fn = area * (kb * pen - cbg * v[i, 2] * min(1.0, pen / SLACK_RAMP))
             if fn > 0.0:
                 F[i, 2] += fn
                 vt = math.sqrt(v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + veps * veps)
@@ -242,8 +244,11 @@ def forces(r, q, v, w, wind, n_seg, sp, diam, mass, jK, jC, att, l0, lk, lc,
             vA = add(vb, cross(wb, arm))
             ldot = dot(u, sub(vA, vC))
             T = 0.0
-            if ln > l0[k]:
-                T = lk[k] * (ln - l0[k]) + lc[k] * ldot
+            stretch = ln - l0[k]
+            if stretch > 0.0:
+                # damping fades in over the first SLACK_RAMP of stretch, so the tension
+                # is continuous when a slack line snaps taut
+                T = lk[k] * stretch + lc[k] * ldot * min(1.0, stretch / SLACK_RAMP)
                 if T < 0.0:
                     T = 0.0
             bt[k] = T
@@ -267,8 +272,15 @@ def forces(r, q, v, w, wind, n_seg, sp, diam, mass, jK, jC, att, l0, lk, lc,
         aux[AUX_OUT_OF_RANGE] = 0.0
         if spd > 1e-9:
             alpha_raw = math.degrees(math.atan2(-vrb[2], vrb[0]))
+            # Tail-first flow (|alpha| > 90 deg) is mirrored onto the nose-first range,
+            # alpha_eff = sign(alpha) (180 - |alpha|): continuous at +-90 and +-180 deg.
+            alpha = alpha_raw
+            if alpha > 90.0:
+                alpha = 180.0 - alpha
+            elif alpha < -90.0:
+                alpha = -180.0 - alpha
             lim = sp[SP_ALIM]
-            alpha = min(lim, max(-lim, alpha_raw))
+            alpha = min(lim, max(-lim, alpha))
             if alpha != alpha_raw or spd > sp[SP_VLIM]:
                 aux[AUX_OUT_OF_RANGE] = 1.0
             cd = _poly(sp, SP_AERO, alpha)

@@ -42,7 +42,7 @@ class TetherParams:
     joint: Literal['bushing', 'spherical'] = p(
         '-', doc="'bushing' (6-DOF spring-damper, Eq. 9-13) or 'spherical' (comparison model)")
     torsion_factor: float = p(
-        '-', 0.0, 10.0, 'k44 relative to G*J/L; the paper\'s Eq. 13 is 0.5 of G*J/L')
+        '-', 0.0, 10.0, "k44 relative to G*J/L; the paper's Eq. 13 is 0.5 of G*J/L")
     damping_ratio: float = p(
         '-', 0.0, 10.0, 'bushing damping as a fraction of critical, per bushing DOF')
     drag_coefficient: float = p('-', 0.0, 10.0, 'cross-flow drag coefficient C_DT (Eq. 23)')

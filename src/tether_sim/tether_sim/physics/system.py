@@ -21,6 +21,7 @@ from . import kernels as K
 from .balloon import added_inertia_body, added_mass_body, inertia_body
 from .bridle import attachment_points, confluence_point, line_stiffness, rest_lengths
 from .bushing import bushing_stiffness, critical_damping, spherical_stiffness
+from .errors import SimulationError
 from .params import SystemParams
 from .rotations import quat_from_yaw, quat_mul_np, quat_to_matrix_np, ros_rpy
 from .wind import CalmAir, WindField
@@ -234,7 +235,9 @@ class System:
         """Air velocity at the body reference points, zero where the body is masked."""
         u = np.asarray(self.wind.velocity(r, t), dtype=float)
         if u.shape != r.shape:
-            raise ValueError(f'wind field returned shape {u.shape}, expected {r.shape}')
+            raise SimulationError(t, 'wind field', f'returned shape {u.shape}, expected {r.shape}')
+        if not np.isfinite(u).all():
+            raise SimulationError(t, 'wind field', 'returned a non-finite air velocity')
         return u * self.wind_mask[:, None]
 
     def forces(self, state: State, t: float, wind: np.ndarray | None = None) -> np.ndarray:

@@ -107,7 +107,8 @@ class LogProfileWind:
 def cubic_step(t: float, t0: float, h0: float, t1: float, h1: float) -> float:
     """Adams/MSC ``STEP(t, t0, h0, t1, h1)``: a cubic blend from h0 to h1 over [t0, t1].
 
-    .. math:: h_0 + (h_1 - h_0) s^2 (3 - 2 s), \\quad s = \\mathrm{clip}((t - t_0)/(t_1 - t_0), 0, 1)
+    .. math:: h_0 + (h_1 - h_0) s^2 (3 - 2 s),
+              \\quad s = \\mathrm{clip}((t - t_0)/(t_1 - t_0), 0, 1)
     """
     if t1 <= t0:
         return h1 if t >= t0 else h0

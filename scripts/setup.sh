@@ -1,0 +1,101 @@
+#!/usr/bin/env bash
+# Create or update the project venv (.venv): the pinned requirements.txt, then both ROS 2
+# packages (src/tether_sim, src/tether_msgs_bridge) in editable mode, registered in the
+# venv's ament index. Idempotent: when nothing it installs from has changed it only says
+# so. Prints one line per step (on stderr); pip's output goes to .venv/setup.log, shown
+# on failure.
+#
+# Environment: PYTHON (default python3) is the interpreter the venv is made from, 3.11+.
+# SETUP_FORCE=1 reinstalls even when the venv looks up to date.
+set -euo pipefail
+
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$repo"
+venv="$repo/.venv"
+log="$venv/setup.log"
+stamp="$venv/.tether-sim-setup"
+python="${PYTHON:-python3}"
+packages=(tether_sim tether_msgs_bridge)
+
+say() { printf 'setup: %s\n' "$*" >&2; }
+die() { printf 'setup: error: %s\n' "$*" >&2; exit 1; }
+pip_or_die() {
+  # Run pip in the venv, output to the log; on failure show the log's tail and stop.
+  if ! "$venv/bin/python" -m pip --disable-pip-version-check --no-input "$@" >>"$log" 2>&1
+  then
+    tail -n 40 "$log" >&2
+    die "pip $1 failed; full log: ${log#"$repo"/}"
+  fi
+}
+min_python_ok() { "$1" -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null; }
+
+# One setup at a time (two shells, or test.sh while run.sh sets up).
+if command -v flock >/dev/null 2>&1; then
+  exec 9<"$repo/requirements.txt"
+  flock 9
+fi
+
+if [[ -x "$venv/bin/python" ]] && ! min_python_ok "$venv/bin/python"; then
+  say "recreating .venv (its Python is broken or older than 3.11)"
+  rm -rf "$venv"
+fi
+if [[ ! -x "$venv/bin/python" ]]; then
+  command -v "$python" >/dev/null 2>&1 \
+    || die "no '$python' on PATH; install Python 3.11 or newer, or set PYTHON=/path/to/python3"
+  if ! min_python_ok "$python"; then
+    found="$("$python" -c 'import platform; print(platform.python_version())' 2>/dev/null \
+      || echo unknown)"
+    die "Python 3.11 or newer is needed; '$python' is $found (set PYTHON=/path/to/python3.11)"
+  fi
+  say "creating .venv with $("$python" -c 'import sys; print(sys.executable, sys.version.split()[0])')"
+  "$python" -m venv "$venv" \
+    || die "'$python -m venv' failed (on Debian/Ubuntu: apt-get install python3-venv)"
+fi
+
+# Everything the installed venv depends on; a change in any of it triggers a reinstall.
+inputs=(requirements.txt scripts/setup.sh)
+for pkg in "${packages[@]}"; do
+  inputs+=("src/$pkg/setup.py" "src/$pkg/setup.cfg" "src/$pkg/package.xml")
+done
+want="$({ "$venv/bin/python" -VV; cat "${inputs[@]}"; } | sha256sum | cut -d' ' -f1)"
+if [[ "${SETUP_FORCE:-0}" != 1 && -f "$stamp" && "$(cat "$stamp")" == "$want" ]]; then
+  say ".venv is up to date"
+  exit 0
+fi
+
+rm -f "$stamp"
+: >"$log"
+say "installing the pinned requirements.txt into .venv (log: .venv/setup.log)"
+pip_or_die install -r requirements.txt
+
+say "installing ${packages[*]} in editable mode"
+editables=()
+for pkg in "${packages[@]}"; do editables+=(-e "src/$pkg"); done
+# --no-build-isolation: build with the pinned setuptools from requirements.txt.
+pip_or_die install --no-build-isolation --no-deps "${editables[@]}"
+
+# Editable installs skip data_files, so register the packages in the venv's ament index
+# by hand, as colcon would: the marker, and share/<pkg> linking back into the checkout.
+say "registering ${packages[*]} in the ament index of .venv (share/ links to src/)"
+index="$venv/share/ament_index/resource_index/packages"
+mkdir -p "$index"
+for pkg in "${packages[@]}"; do
+  cp "src/$pkg/resource/$pkg" "$index/$pkg"
+  mkdir -p "$venv/share/$pkg"
+  ln -sfn "$repo/src/$pkg/package.xml" "$venv/share/$pkg/package.xml"
+done
+ln -sfn "$repo/config" "$venv/share/tether_sim/config"
+
+# Every console script the packages declare must now be in .venv/bin.
+missing="$("$venv/bin/python" - "${packages[@]}" <<'PY'
+import importlib.metadata as md, os, sys
+bindir = os.path.join(sys.prefix, 'bin')
+for name in sys.argv[1:]:
+    for ep in md.distribution(name).entry_points.select(group='console_scripts'):
+        if not os.access(os.path.join(bindir, ep.name), os.X_OK):
+            print(ep.name)
+PY
+)" || die "could not read the installed packages' metadata"
+[[ -z "$missing" ]] || die "console scripts missing from .venv/bin: $missing"
+printf '%s\n' "$want" >"$stamp"
+say "done; use it with: source scripts/env.sh"

@@ -1,0 +1,90 @@
+"""The two ament_python packages are consistent, and installed as setup.sh promises."""
+
+from __future__ import annotations
+
+import ast
+import configparser
+import importlib.metadata
+import importlib.util
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+# rosdep keys whose Python module is not simply the key without 'python3-'.
+_ROSDEP_MODULES = {'python3-yaml': 'yaml'}
+
+
+def test_package_xml_setup_py_and_init_agree_on_name_and_version(ros_package) -> None:
+    manifest = ET.parse(ros_package.path / 'package.xml').getroot()
+    assert manifest.get('format') == '3'
+    assert manifest.findtext('name') == ros_package.name
+    assert manifest.findtext('export/build_type') == 'ament_python'
+    assert ros_package.manifest_version
+
+    out = subprocess.run([sys.executable, 'setup.py', '--name', '--version'],
+                         cwd=ros_package.path, capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out[-2:] == [ros_package.name, ros_package.manifest_version]
+
+    init = ros_package.path / ros_package.name / '__init__.py'
+    versions = [ast.literal_eval(node.value)
+                for node in ast.parse(init.read_text(encoding='utf-8')).body
+                if isinstance(node, ast.Assign)
+                and any(getattr(t, 'id', None) == '__version__' for t in node.targets)]
+    assert versions == [ros_package.manifest_version]
+
+
+def test_setup_cfg_puts_scripts_where_ros2_run_looks(ros_package) -> None:
+    cfg = configparser.ConfigParser()
+    cfg.read(ros_package.path / 'setup.cfg')
+    assert cfg['develop']['script_dir'] == f'$base/lib/{ros_package.name}'
+    assert cfg['install']['install_scripts'] == f'$base/lib/{ros_package.name}'
+
+
+def test_package_xml_dependencies_are_importable(ros_package, ros_packages) -> None:
+    """Each dependency in package.xml is installed in the venv (by requirements.txt)."""
+    ours = {p.name for p in ros_packages}
+    manifest = ET.parse(ros_package.path / 'package.xml').getroot()
+    deps = [e.text or '' for tag in ('depend', 'exec_depend', 'test_depend')
+            for e in manifest.iter(tag)]
+    assert 'rclpy' in deps
+    for dep in deps:
+        if dep in ours:
+            continue
+        module = _ROSDEP_MODULES.get(dep, dep.removeprefix('python3-'))
+        assert importlib.util.find_spec(module) is not None, (
+            f'{ros_package.name} depends on {dep}, but module {module!r} is not installed')
+
+
+def test_venv_console_scripts_match_setup_py(ros_package) -> None:
+    """The editable install is current: same version and console scripts as setup.py."""
+    dist = importlib.metadata.distribution(ros_package.name)
+    assert dist.version == ros_package.manifest_version
+    installed = {ep.name: ep.value for ep in dist.entry_points
+                 if ep.group == 'console_scripts'}
+    assert installed == ros_package.console_scripts, 'stale install: run scripts/setup.sh'
+    for script in ros_package.console_scripts:
+        assert (Path(sys.prefix) / 'bin' / script).is_file()
+
+
+def test_tether_sim_declares_the_cli(ros_packages) -> None:
+    tether_sim = next(p for p in ros_packages if p.name == 'tether_sim')
+    assert tether_sim.console_scripts['tether-sim'] == 'tether_sim.cli:main'
+
+
+def test_console_script_targets_import(ros_package) -> None:
+    """Every console script names a callable that imports (tether-sim: tether_sim.cli)."""
+    for script, target in ros_package.console_scripts.items():
+        ep = importlib.metadata.EntryPoint(name=script, value=target, group='console_scripts')
+        assert callable(ep.load()), f'{script} = {target} is not callable'
+
+
+def test_venv_ament_index_finds_the_package(ros_package) -> None:
+    """setup.sh registers the editable packages in the venv's ament index."""
+    from ament_index_python.packages import get_package_share_path
+
+    share = get_package_share_path(ros_package.name)
+    assert (share / 'package.xml').resolve() == (ros_package.path / 'package.xml').resolve()
+    if ros_package.name == 'tether_sim':
+        assert (share / 'config' / 'scenarios').is_dir()
