@@ -30,6 +30,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'tether-gust = tether_msgs_bridge.gust_cli:main',
         ],
     },
 )

@@ -29,6 +29,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config/scenarios', config_files('scenarios')),
         ('share/' + package_name + '/config/ros', config_files('ros')),
+        ('share/' + package_name + '/launch', sorted(glob('launch/*.launch.py', root_dir=here))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -39,6 +40,9 @@ setup(
     entry_points={
         'console_scripts': [
             'tether-sim = tether_sim.cli:main',
+            'sim_node = tether_sim.sim_node:main',
+            'wind_node = tether_sim.wind_node:main',
+            'live = tether_sim.live:main',
         ],
     },
 )

@@ -58,7 +58,7 @@ def test_set_overrides_nested_keys_and_list_items():
 
 @pytest.mark.parametrize('override, message', [
     ('system.tether.lenght_m=600', "unknown key 'system.tether.lenght_m'"),
-    ('system.tether.n_segments=abc', "system.tether.n_segments: expected an integer, got str"),
+    ('system.tether.n_segments=abc', 'system.tether.n_segments: expected an integer, got str'),
     ('system.tether.n_segments=2.5', 'system.tether.n_segments: expected an integer'),
     ('system.tether.length_m=-1', 'system.tether.length_m: -1.0 is outside the allowed range'),
     ('system.tether.poisson_ratio=0.7', 'system.tether.poisson_ratio: 0.7 is outside'),

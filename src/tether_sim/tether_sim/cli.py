@@ -3,6 +3,7 @@
     tether-sim run SCENARIO [--set KEY=VALUE ...] [--duration S] [--out DIR]
     tether-sim static SCENARIO [--set KEY=VALUE ...]
     tether-sim scenarios
+    tether-sim live [SCENARIO] [--rtf R] [--duration S]   (ROS 2 nodes in one process)
 
 SCENARIO is a YAML path or a bundled name (``tether-sim scenarios`` lists them).
 """
@@ -44,10 +45,17 @@ def _parser() -> argparse.ArgumentParser:
     common(st)
 
     sub.add_parser('scenarios', help='list the bundled scenarios')
+    sub.add_parser('live', help='run the simulator and wind nodes in one process (ROS 2); '
+                   'see tether-sim live --help', add_help=False)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ['live']:
+        from .live import main as live_main
+
+        return live_main(argv[1:])
     args = _parser().parse_args(argv)
     try:
         if args.cmd == 'scenarios':

@@ -306,11 +306,26 @@ def _cross_checks(sc: Scenario) -> None:
         raise ScenarioError(f'{where}system.environment.tip_load_n: only allowed without a '
                             'balloon')
     for i, g in enumerate(sc.wind.gusts):
-        if g.z_max_m < g.z_min_m:
-            raise ScenarioError(f'{where}wind.gusts.{i}: z_max_m < z_min_m')
-        if g.type == 'constant' and g.t_off_s < g.t_on_s + g.rise_s:
-            raise ScenarioError(f'{where}wind.gusts.{i}.t_off_s: ramp-down starts before the '
-                                'ramp-up ends')
+        try:
+            _check_gust(g, f'wind.gusts.{i}')
+        except ScenarioError as e:
+            raise ScenarioError(f'{where}{e}') from None
+
+
+def _check_gust(g: GustParams, key: str) -> None:
+    if g.z_max_m < g.z_min_m:
+        raise ScenarioError(f'{key}: z_max_m < z_min_m')
+    if g.type == 'constant' and g.t_off_s < g.t_on_s + g.rise_s:
+        raise ScenarioError(f'{key}.t_off_s: ramp-down starts before the ramp-up ends')
+
+
+def parse_gust(data: dict[str, Any], key: str = 'gust') -> GustParams:
+    """Validate one gust mapping exactly as a scenario's ``wind.gusts`` entry."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f'{key}: expected a mapping')
+    g = _build(GustParams, data, key)
+    _check_gust(g, key)
+    return g
 
 
 def load(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:

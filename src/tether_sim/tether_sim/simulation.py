@@ -33,31 +33,34 @@ from .physics.wind import (
     UniformWind,
     WindField,
 )
-from .scenario import Scenario, to_dict
+from .scenario import GustParams, ProfileParams, Scenario, to_dict
+
+
+def build_profile(pr: ProfileParams, gravity_m_s2: float = 9.81) -> WindField:
+    """The mean wind of a scenario's ``wind.profile``."""
+    if pr.type == 'none':
+        return CalmAir()
+    if pr.type == 'uniform':
+        return UniformWind(pr.speed_m_s, math.radians(pr.direction_deg))
+    return LogProfileWind(pr.friction_velocity_m_s, pr.von_karman, pr.charnock,
+                          gravity_m_s2 if gravity_m_s2 > 0 else 9.81, pr.reference_height_m,
+                          math.radians(pr.direction_deg))
+
+
+def build_gust(gp: GustParams, time_shift_s: float = 0.0) -> ConstantGust | GaussianGust:
+    """A validated gust entry as a physics gust, its times shifted by ``time_shift_s``."""
+    band = GustBand(gp.z_min_m, gp.z_max_m, math.radians(gp.direction_deg))
+    if gp.type == 'constant':
+        return ConstantGust(gp.amplitude_m_s, gp.t_on_s + time_shift_s, gp.rise_s,
+                            gp.t_off_s + time_shift_s, gp.fall_s, band)
+    return GaussianGust(gp.amplitude_m_s, gp.t_center_s + time_shift_s, gp.sigma_s, band)
 
 
 def build_wind(sc: Scenario) -> WindField:
     """The scenario's wind field: profile plus gusts."""
-    pr = sc.wind.profile
-    g = sc.system.environment.gravity_m_s2
-    base: WindField
-    if pr.type == 'none':
-        base = CalmAir()
-    elif pr.type == 'uniform':
-        base = UniformWind(pr.speed_m_s, math.radians(pr.direction_deg))
-    else:
-        base = LogProfileWind(pr.friction_velocity_m_s, pr.von_karman, pr.charnock,
-                              g if g > 0 else 9.81, pr.reference_height_m,
-                              math.radians(pr.direction_deg))
-    gusts: list[ConstantGust | GaussianGust] = []
-    for gp in sc.wind.gusts:
-        band = GustBand(gp.z_min_m, gp.z_max_m, math.radians(gp.direction_deg))
-        if gp.type == 'constant':
-            gusts.append(ConstantGust(gp.amplitude_m_s, gp.t_on_s, gp.rise_s, gp.t_off_s,
-                                      gp.fall_s, band))
-        else:
-            gusts.append(GaussianGust(gp.amplitude_m_s, gp.t_center_s, gp.sigma_s, band))
-    return GustyWind(base, tuple(gusts)) if gusts else base
+    base = build_profile(sc.wind.profile, sc.system.environment.gravity_m_s2)
+    gusts = tuple(build_gust(gp) for gp in sc.wind.gusts)
+    return GustyWind(base, gusts) if gusts else base
 
 
 def build_system(sc: Scenario, wind: WindField | None = None) -> System:

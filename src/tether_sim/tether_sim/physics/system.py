@@ -330,6 +330,28 @@ class System:
             aero=self.aux.copy() if bal else None,
         )
 
+    def cable_points(self, state: State) -> np.ndarray:
+        """The cable as a polyline (N + 1, 3) [m]: the lower end of every segment (the
+        anchor first), then the top end of the last one (the confluence point)."""
+        n = self.n_seg
+        R = quat_to_matrix_np(state.q[:n])
+        half = self.seg_length / 2
+        pts = np.empty((n + 1, 3))
+        pts[:n] = state.r[:n] - half * R[:, :, 2]
+        pts[n] = state.r[n - 1] + half * R[n - 1, :, 2]
+        return pts
+
+    def bridle_lines(self, state: State) -> np.ndarray:
+        """Bridle lines (n_lines, 2, 3) [m]: confluence point -> hull attachment point."""
+        if not self.has_balloon:
+            return np.zeros((0, 2, 3))
+        n = self.n_seg
+        Rb = quat_to_matrix_np(state.q[n])
+        out = np.empty((len(self.att), 2, 3))
+        out[:, 0] = self.top_point(state)
+        out[:, 1] = state.r[n] + self.att @ Rb.T
+        return out
+
     def top_point(self, state: State) -> np.ndarray:
         """Top end of the tether (the confluence point) [m]."""
         s = self.n_seg - 1

@@ -184,3 +184,25 @@ class GustyWind:
             m = g.band.mask(points[:, 2])
             u[m] += s * _horizontal(g.band.direction_rad)
         return u
+
+
+
+class TabulatedWind:
+    """Wind given at discrete heights, linearly interpolated in z (held beyond the ends).
+
+    ``levels`` rows are [z, u, v, w] (m, m/s), z strictly increasing: the layout of the
+    ``/wind/profile`` topic. Time-independent: a new table replaces the old one.
+    """
+
+    def __init__(self, levels: np.ndarray) -> None:
+        a = np.asarray(levels, dtype=float)
+        if a.ndim != 2 or a.shape[1] != 4 or len(a) < 1:
+            raise ValueError(f'levels must have shape (K, 4), got {a.shape}')
+        if not np.isfinite(a).all() or np.any(np.diff(a[:, 0]) <= 0):
+            raise ValueError('levels must be finite with strictly increasing heights')
+        self.levels = a
+
+    def velocity(self, points: np.ndarray, t: float) -> np.ndarray:
+        z = points[:, 2]
+        lv = self.levels
+        return np.column_stack([np.interp(z, lv[:, 0], lv[:, k]) for k in (1, 2, 3)])

@@ -1,0 +1,17 @@
+# Parameters of the wind profile + gust injector node (tether_sim/wind_node.py).
+# ros2 run tether_sim wind_node --ros-args --params-file config/ros/wind_node.yaml
+wind:
+  ros__parameters:
+    use_sim_time: true            # gust times follow /clock
+    scenario: ''                  # non-empty: profile and gusts from this scenario
+    profile_type: log             # log (paper Eq. 26) | uniform | none
+    friction_velocity_m_s: 0.4186
+    von_karman: 0.4
+    charnock: 0.014
+    reference_height_m: 10.0
+    speed_m_s: 15.0               # uniform profile only
+    direction_deg: 0.0
+    z_max_m: 700.0                # levels 0, z_step_m, ..., z_max_m (plus gust band edges)
+    z_step_m: 10.0
+    publish_rate_hz: 20.0         # per simulated second
+    profile_topic: /wind/profile

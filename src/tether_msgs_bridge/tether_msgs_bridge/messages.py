@@ -1,0 +1,287 @@
+"""Pure conversions between simulator arrays and standard ROS 2 messages.
+
+No node, no rclpy context: every function takes numpy arrays / floats and returns a
+message (or parses one), so they are tested without ROS running. Frames follow REP 103
+(world: x downwind, y lateral, z up; balloon body: x nose, y left, z up). Quaternions come
+in as (w, x, y, z), the physics core's order, and go out in ROS order.
+
+Array topics use ``std_msgs/Float64MultiArray`` with labelled dimensions:
+
+* ``/tether/bushing_wrench``: dims ``[joint (N)][fx, fy, fz, tx, ty, tz (6)]``: wrench
+  that the upper body exerts on the lower one at joint j (j0 = anchor), in the lower
+  body's frame (+z along the cable): N, N m.
+* ``/tether/axial_tension``: dims ``[joint (N)]``: axial force at each joint, N, tension
+  positive, anchor first.
+* ``/bridle/tension``: dims ``[line (n)]``: bridle line tensions, N.
+* ``/wind/profile``: dims ``[level (K)][z, u, v, w (4)]``: height above ground (m,
+  strictly increasing) and air velocity (m/s, world frame) at each level.
+"""
+
+from __future__ import annotations
+
+import math
+from array import array
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import (
+    Point,
+    PoseStamped,
+    TwistStamped,
+    Vector3,
+    WrenchStamped,
+)
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, PointCloud2, PointField
+from std_msgs.msg import ColorRGBA, Float64MultiArray, Header, MultiArrayDimension
+from visualization_msgs.msg import Marker, MarkerArray
+
+WIND_FIELDS = ('z', 'u', 'v', 'w')
+WRENCH_FIELDS = 'fx_fy_fz_tx_ty_tz'
+CLOUD_FIELDS = ('x', 'y', 'z', 'tension')
+
+
+class WindProfileError(ValueError):
+    """A wind profile message is malformed, non-finite or out of range (says why)."""
+
+
+def stamp(t: float) -> Time:
+    """builtin_interfaces/Time for a simulation time ``t`` [s] (t >= 0)."""
+    sec = int(math.floor(t))
+    nsec = int(round((t - sec) * 1e9))
+    if nsec >= 1_000_000_000:
+        sec, nsec = sec + 1, nsec - 1_000_000_000
+    return Time(sec=sec, nanosec=nsec)
+
+
+def stamp_to_sec(s: Time) -> float:
+    return s.sec + s.nanosec * 1e-9
+
+
+def header(t: float, frame_id: str) -> Header:
+    return Header(stamp=stamp(t), frame_id=frame_id)
+
+
+def clock(t: float) -> Clock:
+    return Clock(clock=stamp(t))
+
+
+def _quat_ros(q_wxyz: Sequence[float]):  # noqa: ANN202 - geometry_msgs Quaternion
+    from geometry_msgs.msg import Quaternion
+
+    w, x, y, z = (float(c) for c in q_wxyz)
+    return Quaternion(x=x, y=y, z=z, w=w)
+
+
+def _vec(v: Sequence[float]) -> Vector3:
+    return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def pose_stamped(t: float, frame_id: str, position: Sequence[float],
+                 q_wxyz: Sequence[float]) -> PoseStamped:
+    msg = PoseStamped(header=header(t, frame_id))
+    msg.pose.position = Point(x=float(position[0]), y=float(position[1]), z=float(position[2]))
+    msg.pose.orientation = _quat_ros(q_wxyz)
+    return msg
+
+
+def twist_stamped(t: float, frame_id: str, linear: Sequence[float],
+                  angular: Sequence[float]) -> TwistStamped:
+    """Twist with both vectors expressed in ``frame_id``."""
+    msg = TwistStamped(header=header(t, frame_id))
+    msg.twist.linear = _vec(linear)
+    msg.twist.angular = _vec(angular)
+    return msg
+
+
+def imu(t: float, frame_id: str, q_wxyz: Sequence[float], angular_velocity_body: Sequence[float],
+        specific_force_body: Sequence[float]) -> Imu:
+    """Ideal IMU at the balloon's centre of mass (orientation relative to the world frame,
+    body-frame angular velocity [rad/s] and specific force a - g [m/s^2]); covariances are
+    zero: the values are exact."""
+    msg = Imu(header=header(t, frame_id))
+    msg.orientation = _quat_ros(q_wxyz)
+    msg.angular_velocity = _vec(angular_velocity_body)
+    msg.linear_acceleration = _vec(specific_force_body)
+    return msg
+
+
+def wrench_stamped(t: float, frame_id: str, force: Sequence[float],
+                   torque: Sequence[float] = (0.0, 0.0, 0.0)) -> WrenchStamped:
+    msg = WrenchStamped(header=header(t, frame_id))
+    msg.wrench.force = _vec(force)
+    msg.wrench.torque = _vec(torque)
+    return msg
+
+
+def cable_cloud(t: float, frame_id: str, points: np.ndarray, tension: np.ndarray) -> PointCloud2:
+    """The cable as an unorganised PointCloud2 with float32 fields x, y, z, tension [N].
+
+    rerun's own MCAP loader draws PointCloud2, so ``rerun RUN.mcap`` shows the cable.
+    """
+    pts = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+    ten = np.asarray(tension, dtype=np.float32).reshape(-1)
+    if len(ten) != len(pts):
+        raise ValueError(f'{len(pts)} points but {len(ten)} tensions')
+    data = np.empty((len(pts), 4), dtype='<f4')
+    data[:, :3] = pts
+    data[:, 3] = ten
+    fields = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
+              for i, n in enumerate(CLOUD_FIELDS)]
+    return PointCloud2(header=header(t, frame_id), height=1, width=len(pts), fields=fields,
+                       is_bigendian=False, point_step=16, row_step=16 * len(pts),
+                       data=data.tobytes(), is_dense=True)
+
+
+def cloud_to_arrays(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of :func:`cable_cloud`: (points (M, 3), tension (M,))."""
+    names = [f.name for f in msg.fields]
+    if names[:4] != list(CLOUD_FIELDS) or msg.point_step != 16:
+        raise ValueError(f'not a cable cloud: fields {names}, point_step {msg.point_step}')
+    a = np.frombuffer(bytes(msg.data), dtype='<f4').reshape(-1, 4)
+    return a[:, :3].astype(float), a[:, 3].astype(float)
+
+
+def float64_array(values: np.ndarray, labels: Sequence[str]) -> Float64MultiArray:
+    """Row-major Float64MultiArray with one labelled dimension per axis of ``values``."""
+    a = np.ascontiguousarray(values, dtype=float)
+    if a.ndim != len(labels):
+        raise ValueError(f'{a.ndim}-d array but {len(labels)} labels')
+    dims = []
+    stride = a.size
+    for size, label in zip(a.shape, labels, strict=True):
+        dims.append(MultiArrayDimension(label=label, size=int(size), stride=int(stride)))
+        stride = stride // size if size else 0
+    msg = Float64MultiArray()
+    msg.layout.dim = dims
+    msg.layout.data_offset = 0
+    data = array('d')
+    data.frombytes(a.ravel().tobytes())
+    msg.data = data
+    return msg
+
+
+def array_from_msg(msg: Float64MultiArray) -> np.ndarray:
+    """Reshape a Float64MultiArray by its layout (data_offset honoured)."""
+    shape = tuple(d.size for d in msg.layout.dim)
+    data = np.asarray(msg.data, dtype=float)[msg.layout.data_offset:]
+    n = int(np.prod(shape)) if shape else len(data)
+    if len(data) < n:
+        raise ValueError(f'layout {shape} needs {n} values, message has {len(data)}')
+    return data[:n].reshape(shape) if shape else data
+
+
+def wind_profile(levels: np.ndarray) -> Float64MultiArray:
+    """``/wind/profile`` message from rows [z, u, v, w]."""
+    return float64_array(np.asarray(levels, dtype=float).reshape(-1, 4), ('level', 'z_u_v_w'))
+
+
+def parse_wind_profile(msg: Float64MultiArray, max_speed_m_s: float = 100.0,
+                       z_range_m: tuple[float, float] = (-100.0, 1e5)) -> np.ndarray:
+    """Validate a ``/wind/profile`` message and return its (K, 4) rows [z, u, v, w].
+
+    Raises :class:`WindProfileError` with the reason: wrong layout, non-finite values,
+    heights not strictly increasing or outside ``z_range_m``, speeds above
+    ``max_speed_m_s``.
+    """
+    dims = msg.layout.dim
+    if len(dims) != 2 or dims[1].size != 4:
+        raise WindProfileError(f'layout must be [level][z, u, v, w]; got dims '
+                               f'{[(d.label, d.size) for d in dims]}')
+    k = dims[0].size
+    if k < 1:
+        raise WindProfileError('no levels')
+    if len(msg.data) - msg.layout.data_offset != 4 * k:
+        raise WindProfileError(f'{k} levels need {4 * k} values, got '
+                               f'{len(msg.data) - msg.layout.data_offset}')
+    a = np.asarray(msg.data, dtype=float)[msg.layout.data_offset:].reshape(k, 4)
+    if not np.isfinite(a).all():
+        bad = int(np.argmax(~np.isfinite(a).all(axis=1)))
+        raise WindProfileError(f'non-finite value at level {bad}: {a[bad].tolist()}')
+    if np.any(np.diff(a[:, 0]) <= 0):
+        raise WindProfileError('heights must be strictly increasing')
+    if a[0, 0] < z_range_m[0] or a[-1, 0] > z_range_m[1]:
+        raise WindProfileError(f'heights {a[0, 0]:g}..{a[-1, 0]:g} m outside {z_range_m}')
+    speed = np.linalg.norm(a[:, 1:], axis=1)
+    if speed.max() > max_speed_m_s:
+        i = int(np.argmax(speed))
+        raise WindProfileError(f'speed {speed[i]:.1f} m/s at z = {a[i, 0]:g} m exceeds '
+                               f'{max_speed_m_s:g} m/s')
+    return a
+
+
+def _color(r: float, g: float, b: float, a: float = 1.0) -> ColorRGBA:
+    return ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
+
+
+def tension_color(tension: float, limit: float) -> ColorRGBA:
+    """Blue (slack) -> green -> yellow (limit); red above the limit."""
+    if tension > limit:
+        return _color(1.0, 0.0, 0.0)
+    x = max(0.0, min(1.0, tension / limit))
+    return _color(x, 0.4 + 0.6 * x if x < 0.5 else 1.0, 1.0 - x)
+
+
+def markers(t: float, frame_id: str, cable_points: np.ndarray, cable_tension: np.ndarray,
+            tension_limit_n: float, bridle_lines: np.ndarray | None,
+            balloon_position: Sequence[float] | None, balloon_q_wxyz: Sequence[float] | None,
+            balloon_size_m: Sequence[float] = (33.29, 10.16, 10.16)) -> MarkerArray:
+    """RViz markers: cable LINE_STRIP coloured by tension, bridle LINE_LIST, balloon
+    ellipsoid (SPHERE scaled to the hull's length and diameter)."""
+    hdr = header(t, frame_id)
+    out = MarkerArray()
+    cable = Marker(header=hdr, ns='tether', id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
+    cable.scale.x = 0.5
+    cable.pose.orientation.w = 1.0
+    cable.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in cable_points]
+    cable.colors = [tension_color(float(x), tension_limit_n) for x in cable_tension]
+    cable.color = _color(1.0, 1.0, 1.0)
+    out.markers.append(cable)
+    if bridle_lines is not None and len(bridle_lines):
+        br = Marker(header=hdr, ns='bridle', id=0, type=Marker.LINE_LIST, action=Marker.ADD)
+        br.scale.x = 0.1
+        br.pose.orientation.w = 1.0
+        br.color = _color(0.8, 0.8, 0.8)
+        br.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+                     for seg in bridle_lines for p in seg]
+        out.markers.append(br)
+    if balloon_position is not None and balloon_q_wxyz is not None:
+        b = Marker(header=hdr, ns='balloon', id=0, type=Marker.SPHERE, action=Marker.ADD)
+        b.pose.position = Point(x=float(balloon_position[0]), y=float(balloon_position[1]),
+                                z=float(balloon_position[2]))
+        b.pose.orientation = _quat_ros(balloon_q_wxyz)
+        b.scale = _vec(balloon_size_m)
+        b.color = _color(0.9, 0.9, 0.95, 0.9)
+        out.markers.append(b)
+    return out
+
+
+def diagnostics(t: float, statuses: Iterable[tuple[int, str, str, dict[str, object]]],
+                hardware_id: str = 'tether_sim') -> DiagnosticArray:
+    """DiagnosticArray from (level, name, message, values) tuples; level is one of
+    DiagnosticStatus.OK / WARN / ERROR / STALE (bytes 0..3)."""
+    arr = DiagnosticArray(header=header(t, ''))
+    for level, name, message, values in statuses:
+        st = DiagnosticStatus(level=bytes([level]), name=name, message=message,
+                              hardware_id=hardware_id)
+        st.values = [KeyValue(key=str(k), value=(f'{v:.6g}' if isinstance(v, float) else str(v)))
+                     for k, v in values.items()]
+        arr.status.append(st)
+    return arr
+
+
+def tf_message(t: float, parent: str, child: str, position: Sequence[float],
+               q_wxyz: Sequence[float]):  # noqa: ANN201 - tf2_msgs may be absent
+    """tf2_msgs/TFMessage with one transform, or None where tf2_msgs is not installed
+    (the PyPI wheels have none; a full ROS 2 install does)."""
+    try:
+        from geometry_msgs.msg import TransformStamped
+        from tf2_msgs.msg import TFMessage
+    except ImportError:
+        return None
+    ts = TransformStamped(header=header(t, parent), child_frame_id=child)
+    ts.transform.translation = _vec(position)
+    ts.transform.rotation = _quat_ros(q_wxyz)
+    return TFMessage(transforms=[ts])

@@ -1,0 +1,112 @@
+"""Quick start: the simulator and the wind node in one process, on one executor.
+
+    tether-sim live [SCENARIO] [--rtf 1.0] [--duration S] [--set KEY=VALUE ...]
+    ros2 run tether_sim live [same arguments] [--ros-args ...]
+
+Both nodes load their parameter files from ``config/ros/`` (sim_node.yaml, wind_node.yaml);
+the scenario given here overrides theirs, and the wind node takes its profile and gusts
+from the same scenario. Publishes the topics of :mod:`tether_sim.sim_node`; prints a
+progress line every few seconds; stops at ``--duration`` (simulated seconds) or Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from typing import Any
+
+from .paths import config_dir
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog='tether-sim live', description=__doc__.split('\n\n')[0])
+    ap.add_argument('scenario', nargs='?', default='case_c',
+                    help='scenario YAML path or bundled name (default: case_c)')
+    ap.add_argument('--rtf', type=float, default=None,
+                    help='real-time factor (default: sim_node.yaml, 1.0); 0 = as fast as '
+                    'possible')
+    ap.add_argument('--duration', type=float, default=None, metavar='S',
+                    help="stop after S simulated seconds (default: the scenario's duration)")
+    ap.add_argument('--set', dest='overrides', action='append', default=[],
+                    metavar='KEY=VALUE', help='scenario override (as tether-sim run --set)')
+    ap.add_argument('--quiet', action='store_true', help='no progress lines')
+    return ap
+
+
+def run(args: argparse.Namespace, ros_args: list[str] | None = None,
+        on_ready: Any = None) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from .scenario import ScenarioError, load
+    from .sim_node import SimulatorNode
+    from .wind_node import WindNode
+
+    try:
+        sc = load(args.scenario, args.overrides)
+    except ScenarioError as e:
+        print(f'tether-sim live: scenario error: {e}', file=sys.stderr)
+        return 2
+    cfg = config_dir() / 'ros'
+    rargs = ['tether-sim-live', '--ros-args', '--params-file', str(cfg / 'sim_node.yaml'),
+             '--params-file', str(cfg / 'wind_node.yaml'), *(ros_args or [])]
+    context = rclpy.Context()
+    rclpy.init(args=rargs, context=context)
+    sim_params = [Parameter('scenario', value=sc.source),
+                  Parameter('set', value=list(args.overrides) or [''])]
+    if args.rtf is not None:
+        sim_params.append(Parameter('real_time_factor', value=float(args.rtf)))
+    nodes: list[Any] = []
+    executor = SingleThreadedExecutor(context=context)
+    duration = sc.duration_s if args.duration is None else args.duration
+    try:
+        sim = SimulatorNode(context=context, parameter_overrides=sim_params)
+        nodes.append(sim)
+        wind = WindNode(context=context,
+                        parameter_overrides=[Parameter('scenario', value=sc.source)])
+        nodes.append(wind)
+        for n in nodes:
+            executor.add_node(n)
+        if on_ready is not None:
+            on_ready(sim, wind, executor)
+        last = time.monotonic()
+        while context.ok() and sim.sim.t < duration - 1e-9:
+            executor.spin_once(timeout_sec=0.05)
+            if sim.failure is not None:
+                print(f'tether-sim live: {sim.failure}', file=sys.stderr)
+                return 3
+            now = time.monotonic()
+            if not args.quiet and now - last > 5.0:
+                last = now
+                sn = sim.sim.system
+                bx = sim.sim.state.r[-1] if sn.has_balloon else sim.sim.state.r[-1]
+                print(f'  t = {sim.sim.t:7.2f} s  x = {bx[0]:7.2f} m  z = {bx[2]:7.2f} m  '
+                      f'rtf {sim.achieved_rtf:5.2f}  wind {sim.wind.source}  '
+                      f'max tension {sim.max_tension_seen:7.0f} N', file=sys.stderr)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for n in nodes:
+            executor.remove_node(n)
+            n.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    from rclpy.utilities import remove_ros_args
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if '--ros-args' in argv:
+        i = argv.index('--ros-args')
+        ros_args = argv[i + 1:]
+        argv = remove_ros_args(['x', *argv])[1:]
+    return run(parser().parse_args(argv), ros_args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,458 @@
+"""The real-time simulator node: steps the physics core locked to the wall clock.
+
+A thin rclpy ``Node`` around :class:`tether_sim.simulation.Simulation`; all conversions
+to messages live in :mod:`tether_msgs_bridge.messages`. Topics (REP 103 frames: ``world``
+x downwind = paper X, y lateral = paper -Z, z up = paper Y; ``balloon`` = body FLU):
+
+=============================  ===================================  ===================
+topic                          type                                 QoS
+=============================  ===================================  ===================
+/clock                         rosgraph_msgs/Clock                  reliable, depth 10
+/balloon/pose                  geometry_msgs/PoseStamped (world)    sensor data
+/balloon/twist                 geometry_msgs/TwistStamped (world)   sensor data
+/balloon/imu                   sensor_msgs/Imu (balloon)            sensor data
+/tether/cable                  sensor_msgs/PointCloud2 (world)      sensor data
+/tether/markers                visualization_msgs/MarkerArray       reliable, depth 1
+/tether/bushing_wrench         std_msgs/Float64MultiArray [N][6]    sensor data
+/tether/axial_tension          std_msgs/Float64MultiArray [N]       sensor data
+/bridle/tension                std_msgs/Float64MultiArray [12]      sensor data
+/tether/anchor_wrench          geometry_msgs/WrenchStamped (world)  sensor data
+/tether/balloon_wrench         geometry_msgs/WrenchStamped (world)  sensor data
+/diagnostics                   diagnostic_msgs/DiagnosticArray      reliable, depth 10
+/tf                            tf2_msgs/TFMessage (if installed)    reliable, depth 10
+=============================  ===================================  ===================
+
+It subscribes to ``/wind/profile`` (std_msgs/Float64MultiArray [level][z, u, v, w],
+reliable + transient-local) and serves ``~/pause``, ``~/resume``, ``~/reset``
+(std_srvs/Trigger). Array layouts: :mod:`tether_msgs_bridge.messages`.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import (
+    DurabilityPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+from std_srvs.srv import Trigger
+
+from tether_msgs_bridge import messages as M
+
+from .physics.errors import SimulationError
+from .physics.rotations import quat_to_matrix_np
+from .physics.wind import TabulatedWind, WindField
+from .scenario import ScenarioError, load
+from .simulation import Simulation, build_wind
+
+OK, WARN, ERROR = 0, 1, 2
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+SENSOR = qos_profile_sensor_data
+
+
+class TopicWind:
+    """The wind seam as the node sees it: the latest ``/wind/profile`` table while it is
+    fresh (in simulation time), else the scenario's own wind."""
+
+    def __init__(self, fallback: WindField, timeout_s: float) -> None:
+        self.fallback = fallback
+        self.timeout_s = timeout_s
+        self.table: TabulatedWind | None = None
+        self.t_received = -math.inf
+        self.now = 0.0  # simulation time, updated by the node before each step
+
+    def update(self, levels: np.ndarray, t_sim: float) -> None:
+        self.table = TabulatedWind(levels)
+        self.t_received = t_sim
+
+    @property
+    def fresh(self) -> bool:
+        return self.table is not None and self.now - self.t_received <= self.timeout_s
+
+    @property
+    def source(self) -> str:
+        if self.fresh:
+            return 'topic'
+        return 'scenario (wind topic stale)' if self.table is not None else 'scenario'
+
+    def velocity(self, points: np.ndarray, t: float) -> np.ndarray:
+        if self.fresh:
+            assert self.table is not None
+            return self.table.velocity(points, t)
+        return self.fallback.velocity(points, t)
+
+
+def _desc(text: str, lo: float | None = None, hi: float | None = None,
+          read_only: bool = False) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text, read_only=read_only)
+    if lo is not None and hi is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+    return d
+
+
+class SimulatorNode(Node):
+    """Runs one scenario in real time (or faster) and publishes its state."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('tether_sim', **kwargs)
+        p = self.declare_parameter
+        p('scenario', 'case_b', _desc('scenario YAML path or bundled name', read_only=True))
+        p('set', [''], _desc('scenario overrides KEY=VALUE, as tether-sim --set',
+                             read_only=True))
+        p('real_time_factor', 1.0, _desc('sim seconds per wall second; 0 = as fast as '
+                                         'possible', 0.0, 1000.0))
+        p('publish_rate_hz', 50.0, _desc('state topics, per wall second [Hz]', 0.1, 1000.0))
+        p('marker_rate_hz', 2.0, _desc('MarkerArray rate, per wall second [Hz]', 0.0, 100.0))
+        p('diagnostics_rate_hz', 1.0, _desc('diagnostics rate [Hz]', 0.1, 100.0))
+        p('loop_rate_hz', 100.0, _desc('wall-clock rate of the stepping loop [Hz]', 1.0, 1000.0,
+                                       read_only=True))
+        p('max_lag_s', 1.0, _desc('lag behind the wall clock [sim s] after which the schedule '
+                                  'is re-anchored (and a warning logged)', 0.01, 1e6))
+        p('wind_topic', '/wind/profile', _desc('wind profile topic', read_only=True))
+        p('wind_timeout_s', 2.0, _desc('wind older than this [sim s] falls back to the '
+                                       "scenario's wind", 0.0, 1e6))
+        p('max_wind_speed_m_s', 100.0, _desc('wind messages above this are rejected [m/s]',
+                                             0.0, 1000.0))
+        p('tension_limit_n', 0.0, _desc("tension alarm [N]; 0 = the scenario tether's "
+                                        'tensile_limit_n', 0.0, 1e9))
+        p('tension_warn_fraction', 0.9, _desc('warn above this fraction of the limit', 0.0, 1.0))
+        p('world_frame', 'world', _desc('fixed frame id', read_only=True))
+        p('balloon_frame', 'balloon', _desc('balloon body frame id', read_only=True))
+        p('start_paused', False, _desc('start paused (call ~/resume)', read_only=True))
+
+        gp = self.get_parameter
+        overrides = [s for s in gp('set').value if s]
+        self.scenario = load(gp('scenario').value, overrides)
+        sc = self.scenario
+        self.rtf = float(gp('real_time_factor').value)
+        self.world = gp('world_frame').value
+        self.balloon_frame = gp('balloon_frame').value
+        self.max_lag = float(gp('max_lag_s').value)
+        limit = float(gp('tension_limit_n').value)
+        self.tension_limit = limit if limit > 0 else sc.system.tether.tensile_limit_n
+        self.warn_fraction = float(gp('tension_warn_fraction').value)
+        self.max_wind = float(gp('max_wind_speed_m_s').value)
+        self.wind = TopicWind(build_wind(sc), float(gp('wind_timeout_s').value))
+
+        t0 = time.perf_counter()
+        self.sim = Simulation(sc, wind=self.wind)
+        self.get_logger().info(
+            f'scenario {sc.name} ({sc.source}): N = {sc.system.tether.n_segments}, '
+            f'dt = {sc.solver.dt_s} s, initial state {sc.initial_state} '
+            f'({time.perf_counter() - t0:.2f} s); real_time_factor {self.rtf:g}')
+        self.dt = sc.solver.dt_s
+
+        self.pub_clock = self.create_publisher(M.Clock, '/clock', RELIABLE)
+        from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+        from sensor_msgs.msg import Imu, PointCloud2
+        from std_msgs.msg import Float64MultiArray
+        self.pub_pose = self.create_publisher(PoseStamped, '/balloon/pose', SENSOR)
+        self.pub_twist = self.create_publisher(TwistStamped, '/balloon/twist', SENSOR)
+        self.pub_imu = self.create_publisher(Imu, '/balloon/imu', SENSOR)
+        self.pub_cloud = self.create_publisher(PointCloud2, '/tether/cable', SENSOR)
+        self.pub_markers = self.create_publisher(M.MarkerArray, '/tether/markers',
+                                                 QoSProfile(depth=1))
+        self.pub_wrench = self.create_publisher(Float64MultiArray, '/tether/bushing_wrench',
+                                                SENSOR)
+        self.pub_tension = self.create_publisher(Float64MultiArray, '/tether/axial_tension',
+                                                 SENSOR)
+        self.pub_bridle = self.create_publisher(Float64MultiArray, '/bridle/tension', SENSOR)
+        self.pub_anchor = self.create_publisher(WrenchStamped, '/tether/anchor_wrench', SENSOR)
+        self.pub_bwrench = self.create_publisher(WrenchStamped, '/tether/balloon_wrench',
+                                                 SENSOR)
+        self.pub_diag = self.create_publisher(M.DiagnosticArray, '/diagnostics', RELIABLE)
+        self.pub_tf = None
+        if M.tf_message(0.0, 'a', 'b', (0, 0, 0), (1, 0, 0, 0)) is not None:
+            from tf2_msgs.msg import TFMessage
+            self.pub_tf = self.create_publisher(TFMessage, '/tf', RELIABLE)
+        self.sub_wind = self.create_subscription(Float64MultiArray, gp('wind_topic').value,
+                                                 self._on_wind, LATCHED)
+        self.create_service(Trigger, '~/pause', self._srv_pause)
+        self.create_service(Trigger, '~/resume', self._srv_resume)
+        self.create_service(Trigger, '~/reset', self._srv_reset)
+        self.add_on_set_parameters_callback(self._on_params)
+
+        # bookkeeping
+        self.paused = bool(gp('start_paused').value)
+        self.failure: str | None = None
+        self.wind_rejected = 0
+        self.last_wind_reject = ''
+        self.published = 0
+        self.dropped_publishes = 0
+        self.reanchors = 0
+        self.max_tension_seen = 0.0
+        self._last_source = self.wind.source
+        self._iters_window: list[int] = []
+        self._cycle_cpu: list[float] = []
+        wall = time.monotonic()
+        self._anchor_wall = wall
+        self._anchor_sim = self.sim.t
+        self._rtf_wall0, self._rtf_sim0 = wall, self.sim.t
+        self.achieved_rtf = 0.0
+        self.lag = 0.0
+        period = lambda hz: 1.0 / hz if hz > 0 else math.inf  # noqa: E731
+        self._pub_period = period(gp('publish_rate_hz').value)
+        self._marker_period = period(gp('marker_rate_hz').value)
+        self._diag_period = period(gp('diagnostics_rate_hz').value)
+        self._next_pub = self._next_marker = self._next_diag = wall
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._loop_period = 1.0 / gp('loop_rate_hz').value
+        self.timer = self.create_timer(self._loop_period, self._tick, clock=steady)
+        self._publish_state(force=True)
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_params(self, params: list[Any]) -> SetParametersResult:
+        for prm in params:
+            if prm.name == 'real_time_factor':
+                v = float(prm.value)
+                if not (v >= 0 and math.isfinite(v)):
+                    return SetParametersResult(successful=False,
+                                               reason='real_time_factor must be >= 0')
+                self.rtf = v
+                self._reanchor()
+                self.get_logger().info(f'real_time_factor set to {v:g}')
+        return SetParametersResult(successful=True)
+
+    def _on_wind(self, msg: Any) -> None:
+        try:
+            levels = M.parse_wind_profile(msg, self.max_wind)
+        except Exception as e:  # noqa: BLE001 - WindProfileError, or anything malformed
+            self.wind_rejected += 1
+            self.last_wind_reject = str(e)
+            self.get_logger().warn(f'wind profile rejected: {e}', throttle_duration_sec=5.0)
+            return
+        self.wind.update(levels, self.sim.t)
+
+    def _srv_pause(self, req: Any, res: Any) -> Any:
+        self.paused = True
+        res.success, res.message = True, f'paused at t = {self.sim.t:.3f} s'
+        return res
+
+    def _srv_resume(self, req: Any, res: Any) -> Any:
+        if self.failure is not None:
+            res.success, res.message = False, f'cannot resume a failed run ({self.failure}); reset'
+            return res
+        self.paused = False
+        self._reanchor()
+        res.success, res.message = True, f'resumed at t = {self.sim.t:.3f} s'
+        return res
+
+    def _srv_reset(self, req: Any, res: Any) -> Any:
+        try:
+            self.sim.reset()
+        except SimulationError as e:
+            res.success, res.message = False, f'reset failed: {e}'
+            return res
+        self.failure = None
+        self.max_tension_seen = 0.0
+        self._reanchor()
+        self._publish_state(force=True)
+        res.success, res.message = True, 'reset to t = 0'
+        return res
+
+    def _reanchor(self) -> None:
+        now = time.monotonic()
+        self._anchor_wall, self._anchor_sim = now, self.sim.t
+        self._rtf_wall0, self._rtf_sim0 = now, self.sim.t
+
+    # ------------------------------------------------------------------ the loop
+    def _tick(self) -> None:
+        try:
+            self._tick_impl()
+        except Exception as e:  # noqa: BLE001 - stop the run cleanly, keep the node (and
+            # any recording) alive, say why
+            self._fail(SimulationError(self.sim.t, 'simulator node',
+                                       f'{type(e).__name__}: {e}'))
+
+    def _tick_impl(self) -> None:
+        cpu0 = time.process_time()
+        now = time.monotonic()
+        stepped = 0
+        if not self.paused and self.failure is None:
+            budget_end = now + 0.8 * self._loop_period if self.rtf > 0 else now + 0.02
+            if self.rtf > 0:
+                target = self._anchor_sim + (now - self._anchor_wall) * self.rtf
+            else:
+                target = math.inf
+            while self.sim.t + 0.5 * self.dt <= target and time.monotonic() < budget_end:
+                self.wind.now = self.sim.t
+                try:
+                    info = self.sim.integrator.step()
+                except SimulationError as e:
+                    self._fail(e)
+                    break
+                self._iters_window.append(info.newton_iters)
+                stepped += 1
+            self.lag = max(0.0, target - self.sim.t) if self.rtf > 0 else 0.0
+            if self.rtf > 0 and self.lag > self.max_lag:
+                self.reanchors += 1
+                self.get_logger().warn(
+                    f'cannot keep up with real_time_factor {self.rtf:g}: {self.lag:.2f} s '
+                    'behind; re-anchoring the schedule (simulated time is never skipped)',
+                    throttle_duration_sec=10.0)
+                self._reanchor()
+        if self.wind.source != self._last_source:
+            msg = f'wind source: {self._last_source} -> {self.wind.source}'
+            if 'scenario' in self.wind.source:
+                self.get_logger().warn(msg)
+            else:
+                self.get_logger().info(msg)
+            self._last_source = self.wind.source
+        if stepped:
+            self.pub_clock.publish(M.clock(self.sim.t))
+        now = time.monotonic()
+        if stepped and now >= self._next_pub:
+            behind = self.rtf > 0 and self.lag > 2 * self.dt
+            if behind:
+                self.dropped_publishes += 1  # physics first: publish again once caught up
+            else:
+                self._publish_state()
+            self._next_pub = max(self._next_pub + self._pub_period, now)
+        if now >= self._next_diag:
+            self._publish_diagnostics(now)
+            self._next_diag = max(self._next_diag + self._diag_period, now)
+        self._cycle_cpu.append(time.process_time() - cpu0)
+
+    def _fail(self, e: SimulationError) -> None:
+        self.failure = str(e)
+        self.get_logger().error(f'{e}; the simulation is stopped (call ~/reset)')
+        self._publish_diagnostics(time.monotonic())
+
+    # ------------------------------------------------------------------ publishing
+    def _publish_state(self, force: bool = False) -> None:
+        sim, system = self.sim, self.sim.system
+        sn = sim.snapshot()
+        t, w = sn.t, self.world
+        st = sim.state
+        pts = system.cable_points(st)
+        top = (np.linalg.norm(sn.balloon_tether_force) if sn.balloon_tether_force is not None
+               else float(np.linalg.norm(system.params.environment.tip_load_n)))
+        tension = np.append(sn.axial_tension, top)
+        self.max_tension_seen = max(self.max_tension_seen, float(tension.max()))
+        self.pub_cloud.publish(M.cable_cloud(t, w, pts, tension))
+        self.pub_wrench.publish(M.float64_array(np.hstack([sn.joint_force, sn.joint_torque]),
+                                                ('joint', M.WRENCH_FIELDS)))
+        self.pub_tension.publish(M.float64_array(sn.axial_tension, ('joint',)))
+        self.pub_anchor.publish(M.wrench_stamped(t, w, sn.anchor_force))
+        if sn.balloon_position is not None:
+            assert sn.balloon_quaternion is not None and sn.balloon_velocity is not None
+            assert sn.balloon_angular_velocity is not None
+            assert sn.balloon_acceleration is not None and sn.balloon_tether_force is not None
+            q = sn.balloon_quaternion
+            R = quat_to_matrix_np(q)
+            self.pub_pose.publish(M.pose_stamped(t, w, sn.balloon_position, q))
+            self.pub_twist.publish(M.twist_stamped(t, w, sn.balloon_velocity,
+                                                   R @ sn.balloon_angular_velocity))
+            g = system.params.environment.gravity_m_s2
+            spec = R.T @ (sn.balloon_acceleration + np.array([0.0, 0.0, g]))
+            self.pub_imu.publish(M.imu(t, self.balloon_frame, q, sn.balloon_angular_velocity,
+                                       spec))
+            self.pub_bridle.publish(M.float64_array(sn.bridle_tension, ('line',)))
+            lines = system.bridle_lines(st)
+            torque = np.cross(lines[:, 1] - sn.balloon_position,
+                              -(sn.bridle_tension[:, None] * _unit(lines[:, 1] - lines[:, 0])))
+            self.pub_bwrench.publish(M.wrench_stamped(t, w, sn.balloon_tether_force,
+                                                      torque.sum(axis=0)))
+            if self.pub_tf is not None:
+                self.pub_tf.publish(M.tf_message(t, w, self.balloon_frame, sn.balloon_position,
+                                                 q))
+        now = time.monotonic()
+        if force or now >= self._next_marker:
+            bp = self.scenario.system.balloon
+            size = (33.29, 10.16, 10.16)
+            if bp is not None:
+                from .physics.balloon import spheroid_semi_axes
+                a, b = spheroid_semi_axes(bp)
+                size = (2 * a, 2 * b, 2 * b)
+            self.pub_markers.publish(M.markers(
+                t, w, pts, tension, self.tension_limit,
+                system.bridle_lines(st) if system.has_balloon else None,
+                sn.balloon_position, sn.balloon_quaternion, size))
+            self._next_marker = max(self._next_marker + self._marker_period, now)
+        self.published += 1
+
+    def _publish_diagnostics(self, now: float) -> None:
+        wall = now - self._rtf_wall0
+        if wall > 0.5:
+            self.achieved_rtf = (self.sim.t - self._rtf_sim0) / wall
+            self._rtf_wall0, self._rtf_sim0 = now, self.sim.t
+        c = self.sim.integrator.counters
+        iters = self._iters_window
+        cpu = self._cycle_cpu
+        values: dict[str, object] = {
+            'sim_time_s': self.sim.t, 'requested_real_time_factor': self.rtf,
+            'achieved_real_time_factor': self.achieved_rtf, 'lag_s': self.lag,
+            'newton_iterations_per_step': float(np.mean(iters)) if iters else 0.0,
+            'jacobians': c.njev, 'rejected_attempts': c.rejected, 'reanchors': self.reanchors,
+            'dropped_publishes': self.dropped_publishes, 'published': self.published,
+            'cpu_per_cycle_ms': 1e3 * float(np.mean(cpu)) if cpu else 0.0,
+            'wind_source': self.wind.source, 'wind_rejected': self.wind_rejected,
+            'last_wind_reject': self.last_wind_reject, 'paused': self.paused,
+        }
+        self._iters_window = []
+        self._cycle_cpu = []
+        if self.failure is not None:
+            level, text = ERROR, f'simulation stopped: {self.failure}'
+        elif self.paused:
+            level, text = OK, 'paused'
+        elif self.rtf > 0 and self.achieved_rtf < 0.9 * self.rtf and self.sim.t > 1.0:
+            level, text = WARN, (f'behind real time: {self.achieved_rtf:.2f}x of '
+                                 f'{self.rtf:g}x requested')
+        elif 'stale' in self.wind.source:
+            level, text = WARN, 'wind topic stale; using the scenario wind'
+        else:
+            level, text = OK, 'running'
+        sn_t = self.sim.system.jf[:, 2]
+        t_max = float(sn_t.max()) if len(sn_t) else 0.0
+        limit = self.tension_limit
+        if t_max > limit:
+            tl, tt = ERROR, f'tension {t_max:.0f} N exceeds the {limit:.0f} N limit'
+        elif t_max > self.warn_fraction * limit:
+            tl, tt = WARN, f'tension {t_max:.0f} N above {self.warn_fraction:.0%} of the limit'
+        else:
+            tl, tt = OK, f'max tension {t_max:.0f} N'
+        self.pub_diag.publish(M.diagnostics(self.sim.t, [
+            (level, 'tether_sim: simulator', text, values),
+            (tl, 'tether_sim: tether tension', tt,
+             {'max_tension_n': t_max, 'limit_n': limit,
+              'max_tension_seen_n': self.max_tension_seen}),
+        ]))
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimulatorNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ScenarioError as e:
+        print(f'sim_node: scenario error: {e}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

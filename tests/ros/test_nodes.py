@@ -1,0 +1,382 @@
+"""The simulator and wind nodes, in one process and as console scripts (no launch_testing).
+
+Everything runs on the session's isolated ROS domain (tests/conftest.py).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pytest
+
+if TYPE_CHECKING:
+    from rclpy.context import Context
+
+pytestmark = pytest.mark.ros
+SMALL = ['system.tether.n_segments=40']  # keeps each node's CPU low on 2 cores
+TIMEOUT_S = 20.0
+
+
+class Probe:
+    """A node that keeps every message it receives, per topic."""
+
+    def __init__(self, context: Context, topics: dict[str, Any], qos: Any = None) -> None:
+        from rclpy.node import Node
+        from rclpy.qos import qos_profile_sensor_data
+
+        self.node = Node('probe', context=context)
+        self.msgs: dict[str, list[Any]] = {t: [] for t in topics}
+        self._lock = threading.Lock()
+        for topic, typ in topics.items():
+            q = qos if qos is not None else qos_profile_sensor_data
+            if topic in ('/wind/profile',):
+                from tether_sim.sim_node import LATCHED
+                q = LATCHED
+            if topic == '/wind/gust_status':
+                from tether_msgs_bridge.gust import STATUS_QOS
+                q = STATUS_QOS()
+            if topic in ('/diagnostics', '/clock'):
+                from tether_sim.sim_node import RELIABLE
+                q = RELIABLE
+            self.node.create_subscription(typ, topic, self._cb(topic), q)
+
+    def _cb(self, topic: str):
+        def f(msg: Any) -> None:
+            with self._lock:
+                self.msgs[topic].append(msg)
+        return f
+
+    def get(self, topic: str) -> list[Any]:
+        with self._lock:
+            return list(self.msgs[topic])
+
+
+def spin_until(executor: Any, cond, timeout: float = TIMEOUT_S) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
+        if cond():
+            return True
+    return False
+
+
+def make_sim(context: Context, *extra_params: Any, scenario: str = 'case_b',
+             overrides: list[str] = SMALL):
+    from rclpy.parameter import Parameter
+
+    from tether_sim.sim_node import SimulatorNode
+    params = [Parameter('scenario', value=scenario), Parameter('set', value=overrides),
+              *extra_params]
+    return SimulatorNode(context=context, parameter_overrides=params)
+
+
+def all_topics():
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Imu, PointCloud2
+    from std_msgs.msg import Float64MultiArray
+    from visualization_msgs.msg import MarkerArray
+    return {'/balloon/pose': PoseStamped, '/balloon/twist': TwistStamped, '/balloon/imu': Imu,
+            '/tether/cable': PointCloud2, '/tether/axial_tension': Float64MultiArray,
+            '/tether/bushing_wrench': Float64MultiArray, '/bridle/tension': Float64MultiArray,
+            '/tether/anchor_wrench': WrenchStamped, '/tether/balloon_wrench': WrenchStamped,
+            '/diagnostics': DiagnosticArray, '/clock': Clock, '/tether/markers': MarkerArray}
+
+
+def test_sim_node_publishes_every_topic_and_the_pose_is_the_cores(rclpy_context):
+    from rclpy.executors import SingleThreadedExecutor
+
+    from tether_msgs_bridge.messages import array_from_msg, cloud_to_arrays, stamp_to_sec
+    from tether_sim.scenario import load
+    from tether_sim.simulation import Simulation
+
+    sim = make_sim(rclpy_context)
+    probe = Probe(rclpy_context, all_topics())
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(sim)
+    ex.add_node(probe.node)
+    try:
+        assert spin_until(ex, lambda: all(probe.get(t) for t in all_topics())
+                          and len(probe.get('/balloon/pose')) >= 20), \
+            {t: len(probe.get(t)) for t in all_topics()}
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        probe.node.destroy_node()
+    poses = probe.get('/balloon/pose')
+    assert all(p.header.frame_id == 'world' for p in poses)
+    assert probe.get('/balloon/imu')[0].header.frame_id == 'balloon'
+    assert probe.get('/balloon/twist')[0].header.frame_id == 'world'
+    n = 40
+    tension = array_from_msg(probe.get('/tether/axial_tension')[-1])
+    assert tension.shape == (n,) and np.all(tension > 700)  # calm air: ~764 N and up
+    wrench = probe.get('/tether/bushing_wrench')[-1]
+    assert [(d.label, d.size) for d in wrench.layout.dim] == [('joint', n),
+                                                              ('fx_fy_fz_tx_ty_tz', 6)]
+    assert np.allclose(array_from_msg(wrench)[:, 2], tension)
+    assert array_from_msg(probe.get('/bridle/tension')[-1]).shape == (12,)
+    pts, ten = cloud_to_arrays(probe.get('/tether/cable')[-1])
+    assert pts.shape == (n + 1, 3) and np.allclose(pts[0], 0, atol=1e-3)
+    names = [s.name for s in probe.get('/diagnostics')[-1].status]
+    assert 'tether_sim: simulator' in names and 'tether_sim: tether tension' in names
+    # The published poses are the core's: replay the same scenario in a batch Simulation
+    # (no wind topic, so the node used the scenario wind) and compare at the stamps.
+    ref = Simulation(load('case_b', SMALL))
+    for p in poses[-5:]:
+        t = stamp_to_sec(p.header.stamp)
+        while ref.t < t - 1e-9:
+            ref.step()
+        assert ref.t == pytest.approx(t, abs=1e-9)
+        pos = ref.state.r[-1]
+        got = (p.pose.position.x, p.pose.position.y, p.pose.position.z)
+        assert np.allclose(got, pos, atol=1e-9), (t, got, pos)
+        q = ref.state.q[-1]
+        gq = (p.pose.orientation.w, p.pose.orientation.x, p.pose.orientation.y,
+              p.pose.orientation.z)
+        assert np.allclose(gq, q, atol=1e-9)
+
+
+@pytest.mark.parametrize('rtf', [1.0, 3.0])
+def test_clock_advances_at_the_requested_rate(rclpy_context, rtf):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+
+    from tether_msgs_bridge.messages import stamp_to_sec
+
+    sim = make_sim(rclpy_context, Parameter('real_time_factor', value=rtf))
+    probe = Probe(rclpy_context, {'/clock': Clock})
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(sim)
+    ex.add_node(probe.node)
+    seen: list[tuple[float, float]] = []
+    orig = probe.msgs['/clock']
+
+    try:
+        assert spin_until(ex, lambda: len(probe.get('/clock')) > 5)
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.01)
+            if probe.get('/clock'):
+                seen.append((time.monotonic(), stamp_to_sec(probe.get('/clock')[-1].clock)))
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        probe.node.destroy_node()
+    del orig
+    (w0, s0), (w1, s1) = seen[0], seen[-1]
+    assert (s1 - s0) / (w1 - w0) == pytest.approx(rtf, rel=0.1)
+
+
+def _thread_executor(context: Context, *nodes: Any):
+    from rclpy.executors import SingleThreadedExecutor
+    ex = SingleThreadedExecutor(context=context)
+    for n in nodes:
+        ex.add_node(n)
+    th = threading.Thread(target=ex.spin, daemon=True)
+    th.start()
+    return ex, th
+
+
+def test_gust_command_changes_the_wind_at_its_altitudes_and_time(rclpy_context):
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64MultiArray
+
+    from tether_msgs_bridge.gust import GustClient, GustCommand
+    from tether_msgs_bridge.messages import array_from_msg
+    from tether_sim.wind_node import WindNode
+
+    sim = make_sim(rclpy_context)
+    wind = WindNode(context=rclpy_context, parameter_overrides=[
+        Parameter('scenario', value='case_b')])
+    probe = Probe(rclpy_context, {'/wind/profile': Float64MultiArray})
+    client_node = Node('gust_client', context=rclpy_context)
+    client = GustClient(client_node)
+    ex, th = _thread_executor(rclpy_context, sim, wind, probe.node, client_node)
+    try:
+        t_on = sim.sim.t + 1.5
+        st = client.send(GustCommand.constant(7.0, t_on, t_on + 60, rise_s=0.5, z_min_m=200.0,
+                                              z_max_m=400.0, direction_deg=90.0, id='g1'),
+                         spin=False)
+        assert st.accepted, st.reason
+        assert st.active == ('g1',)
+        end = time.monotonic() + TIMEOUT_S
+        while sim.sim.t < t_on + 1.0 and time.monotonic() < end:
+            time.sleep(0.05)
+        assert sim.sim.t >= t_on + 1.0
+        # the profile published after the ramp: +7 m/s along +y inside 200-400 m only
+        prof = array_from_msg(probe.get('/wind/profile')[-1])
+        z, v = prof[:, 0], prof[:, 2]
+        inside = (z >= 200.0) & (z <= 400.0)
+        assert np.allclose(v[inside], 7.0) and np.allclose(v[~inside], 0.0)
+        # ... and the simulator uses it: its wind seam sees the gust at 300 m, not at 100 m
+        pts = np.array([[0.0, 0.0, 300.0], [0.0, 0.0, 100.0]])
+        u = sim.wind.velocity(pts, sim.sim.t)
+        assert sim.wind.source == 'topic'
+        assert u[0, 1] == pytest.approx(7.0) and u[1, 1] == pytest.approx(0.0)
+        # before t_on the same gust contributed nothing: the earliest profiles had no v
+        first = array_from_msg(probe.get('/wind/profile')[0])
+        assert np.allclose(first[:, 2], 0.0)
+        # cancel it
+        st = client.send(GustCommand.cancel('g1'), spin=False)
+        assert st.accepted and st.active == ()
+    finally:
+        ex.shutdown()
+        th.join(timeout=5)
+        for n in (sim, wind, probe.node, client_node):
+            n.destroy_node()
+
+
+def test_bad_gusts_and_bad_wind_are_rejected_and_the_sim_runs_on(rclpy_context):
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64MultiArray, String
+
+    from tether_msgs_bridge.gust import GustClient, GustCommand, GustStatus
+    from tether_msgs_bridge.messages import wind_profile
+    from tether_sim.sim_node import LATCHED, RELIABLE
+    from tether_sim.wind_node import WindNode
+
+    sim = make_sim(rclpy_context)
+    wind = WindNode(context=rclpy_context, parameter_overrides=[
+        Parameter('scenario', value='case_b'), Parameter('profile_topic', value='/wind/other')])
+    probe = Probe(rclpy_context, {'/wind/gust_status': String})
+    node = Node('bad_actor', context=rclpy_context)
+    client = GustClient(node)
+    raw = node.create_publisher(String, '/wind/gust_command', RELIABLE)
+    bad_wind = node.create_publisher(Float64MultiArray, '/wind/profile', LATCHED)
+    ex, th = _thread_executor(rclpy_context, sim, wind, probe.node, node)
+    try:
+        st = client.send(GustCommand.constant(1000.0, 0.0, 10.0, id='huge'), spin=False)
+        assert not st.accepted and 'amplitude_m_s' in st.reason and 'outside' in st.reason
+        st = client.send(GustCommand(gust={'type': 'constant', 'amplitude_m_s': 5,
+                                           'z_min_m': 500, 'z_max_m': 100}), spin=False)
+        assert not st.accepted and 'z_max_m < z_min_m' in st.reason
+        st = client.send(GustCommand(gust={'type': 'tornado', 'amplitude_m_s': 5}),
+                         spin=False)
+        assert not st.accepted and "'tornado' is not one of" in st.reason
+        st = client.send(GustCommand.cancel('never-added'), spin=False)
+        assert not st.accepted and 'no active gust' in st.reason
+        raw.publish(String(data='{"schema": "tether_sim/gust_command", "version": 7, '
+                                '"id": "v7", "action": "add"}'))
+        raw.publish(String(data='this is not json'))
+        end = time.monotonic() + TIMEOUT_S
+        while time.monotonic() < end:
+            answers = [GustStatus.from_json(m.data) for m in probe.get('/wind/gust_status')]
+            if any(a.id == 'v7' for a in answers) and any(a.id == '' for a in answers):
+                break
+            time.sleep(0.05)
+        v7 = next(a for a in answers if a.id == 'v7')
+        assert not v7.accepted and 'unsupported version 7' in v7.reason
+        assert any(a.id == '' and 'not JSON' in a.reason for a in answers)
+
+        t_before = sim.sim.t
+        levels = np.array([[0.0, 5.0, 0.0, 0.0], [100.0, math.nan, 0.0, 0.0]])
+        bad_wind.publish(wind_profile(levels))
+        end = time.monotonic() + TIMEOUT_S
+        while sim.wind_rejected == 0 and time.monotonic() < end:
+            time.sleep(0.05)
+        assert sim.wind_rejected == 1 and 'non-finite' in sim.last_wind_reject
+        too_fast = np.array([[0.0, 5.0, 0.0, 0.0], [100.0, 500.0, 0.0, 0.0]])
+        bad_wind.publish(wind_profile(too_fast))
+        end = time.monotonic() + TIMEOUT_S
+        while sim.wind_rejected < 2 and time.monotonic() < end:
+            time.sleep(0.05)
+        assert 'exceeds' in sim.last_wind_reject
+        assert sim.wind.source == 'scenario'  # nothing reached the physics
+        time.sleep(0.5)
+        assert sim.sim.t > t_before + 0.3 and sim.failure is None  # still running
+    finally:
+        ex.shutdown()
+        th.join(timeout=5)
+        for n in (sim, wind, probe.node, node):
+            n.destroy_node()
+
+
+def test_tension_limit_diagnostic_fires(rclpy_context):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    def level(probe, limit_name='tether_sim: tether tension'):
+        for arr in reversed(probe.get('/diagnostics')):
+            for s in arr.status:
+                if s.name == limit_name:
+                    return s
+        return None
+
+    # calm air: ~764 N at the anchor, ~2.9 kN at the top; a 1 kN limit must trip it
+    for limit, expected in ((1000.0, DiagnosticStatus.ERROR), (13800.0, DiagnosticStatus.OK)):
+        sim = make_sim(rclpy_context, Parameter('tension_limit_n', value=limit),
+                       Parameter('diagnostics_rate_hz', value=10.0), scenario='paper_system')
+        probe = Probe(rclpy_context, {'/diagnostics': DiagnosticArray})
+        ex = SingleThreadedExecutor(context=rclpy_context)
+        ex.add_node(sim)
+        ex.add_node(probe.node)
+        try:
+            assert spin_until(ex, lambda p=probe: len(p.get('/diagnostics')) >= 3)
+        finally:
+            ex.shutdown()
+            sim.destroy_node()
+            probe.node.destroy_node()
+        st = level(probe)
+        assert st is not None and st.level == expected, (limit, st)
+        if expected == DiagnosticStatus.ERROR:
+            assert 'exceeds the 1000 N limit' in st.message
+
+
+def _env() -> dict[str, str]:
+    return dict(os.environ)
+
+
+def _bin(name: str) -> str:
+    return os.path.join(os.path.dirname(sys.executable), name)
+
+
+def test_console_scripts_run_the_nodes_and_tether_gust_reaches_them(rclpy_context):
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64MultiArray
+
+    procs = [
+        subprocess.Popen([_bin('sim_node'), '--ros-args', '-p', 'scenario:=case_b',
+                          '-p', f'set:=["{SMALL[0]}"]'],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=_env(), text=True),
+        subprocess.Popen([_bin('wind_node'), '--ros-args', '-p', 'scenario:=case_b'],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=_env(), text=True),
+    ]
+    probe = Probe(rclpy_context, {'/balloon/pose': PoseStamped,
+                                  '/wind/profile': Float64MultiArray})
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(probe.node)
+    try:
+        assert spin_until(ex, lambda: probe.get('/balloon/pose') and probe.get('/wind/profile'),
+                          timeout=40.0), [p.poll() for p in procs]
+        gust = subprocess.run([_bin('tether-gust'), 'constant', '--amplitude', '5',
+                               '--t-on', '1000', '--t-off', '1100', '--id', 'cli'],
+                              capture_output=True, text=True, env=_env(), timeout=60)
+        assert gust.returncode == 0, gust.stderr
+        assert json.loads(gust.stdout)['accepted'] is True
+        bad = subprocess.run([_bin('tether-gust'), 'constant', '--amplitude', '5',
+                              '--t-on', '10', '--t-off', '5'],
+                             capture_output=True, text=True, env=_env(), timeout=60)
+        assert bad.returncode == 1 and 'ramp-down starts before' in bad.stdout
+    finally:
+        ex.shutdown()
+        probe.node.destroy_node()
+        for p in procs:
+            p.send_signal(signal.SIGINT)
+        outs = [p.communicate(timeout=20)[0] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    assert 'Traceback' not in outs[0] + outs[1]
