@@ -58,8 +58,8 @@ def _perturbed_calm(n: int, *extra: str) -> tuple[System, BDF2Integrator]:
     sc = scenario('paper_system', f'system.tether.n_segments={n}', *extra)
     s = build_system(sc)
     st = solve_static(s, s.straight_state()).state
-    st.v[n] = [3.0, 1.0, 0.5]  # shove the balloon
-    st.w[n] = [0.0, 0.02, 0.01]
+    st.v[n] = [3.0, 1.0, 0.5]  # shove and spin the balloon
+    st.w[n] = [0.05, 0.1, 0.08]
     return s, BDF2Integrator(s, st, 0.01)
 
 
@@ -74,6 +74,37 @@ def test_energy_decays_monotonically_with_damping_and_no_wind():
     # monotone to 1e-6 of the initial kinetic energy (round-off of a ~1e7 J potential)
     assert np.all(np.diff(e) <= 1e-6 * 1e4), np.diff(e).max()
     assert e[-1] < e[0] - 0.3 * (e[0] - e.min())  # it really dissipates
+
+
+def test_spinning_balloon_conserves_energy_with_anisotropic_added_mass():
+    # No damping, no drag, no aerodynamics: a shoved, spinning balloon on a 10-segment
+    # tether. Added mass is strongly anisotropic (96 kg axial, 1894 kg lateral), so only
+    # Kirchhoff's form (BDF on the world momentum + Munk moment) conserves energy; the
+    # force A (dv_b/dt + w x v_b) would feed it ~5 kJ here. Loss must be the integrator's
+    # small dissipation, never a gain.
+    zero = '{c2: 0, c1: 0, c0: 0}'
+    e_rel = []
+    for dt in (0.02, 0.01):
+        sc = scenario('paper_system', 'system.tether.n_segments=10',
+                      'system.tether.damping_ratio=0', 'system.bridle.line_damping_ratio=0',
+                      'system.tether.drag_coefficient=0', f'system.balloon.drag={zero}',
+                      f'system.balloon.lift={zero}', f'system.balloon.pitch_moment={zero}',
+                      *TIGHT)
+        s = build_system(sc)
+        st = solve_static(s, s.straight_state()).state
+        st.v[10] = [3.0, 1.0, 0.5]
+        st.w[10] = [0.05, 0.1, 0.08]
+        integ = BDF2Integrator(s, st, dt, atol_lin=1e-9, atol_ang=1e-9, rtol=1e-12)
+        e0 = s.kinetic_energy(st) + s.potential_energy(st)
+        k0 = s.kinetic_energy(st)
+        emax = e0
+        for _ in range(int(round(10.0 / dt))):
+            integ.step()
+            emax = max(emax, s.kinetic_energy(integ.state) + s.potential_energy(integ.state))
+        e1 = s.kinetic_energy(integ.state) + s.potential_energy(integ.state)
+        assert emax - e0 < 1e-3 * k0, (emax - e0, k0)  # never gains
+        e_rel.append((e0 - e1) / k0)
+    assert e_rel[1] < e_rel[0]  # what is lost is numerical and shrinks with dt
 
 
 def test_forces_are_the_gradient_of_the_potential():

@@ -65,7 +65,7 @@ def _cantilever(n: int, w: float) -> tuple[System, np.ndarray]:
     return s, s.top_point(res.state)
 
 
-def test_cantilever_small_load_matches_euler_bernoulli_first_order_in_n():
+def test_cantilever_small_load_matches_euler_bernoulli_second_order_in_n():
     # Tip deflection of a clamped beam under a uniform load: w L^4 / (8 E I).
     L, D, E, w = 100.0, 0.2, 1.1e11, 1.0
     EI = E * math.pi * D ** 4 / 64
@@ -74,10 +74,11 @@ def test_cantilever_small_load_matches_euler_bernoulli_first_order_in_n():
     for n in (25, 50, 100):
         _, tip = _cantilever(n, w)
         errs.append(abs(tip[0] - exact) / exact)
-    # rigid segments with joint springs: a left Riemann sum of the curvature, error ~ 2/N
-    assert errs[-1] < 0.025
+    # rigid segments with joint springs (the clamp spanning half a segment, so twice a
+    # bushing's stiffness): measured 1.4e-3, 2.3e-4, 6.5e-5 -> orders 2.6, 1.9
+    assert errs[-1] < 2e-4
     order = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
-    assert all(0.9 < o < 1.1 for o in order), (errs, order)
+    assert all(o > 1.7 for o in order), (errs, order)
 
 
 def elastica_tip(L: float, EI: float, q: float) -> np.ndarray:
@@ -106,16 +107,19 @@ def elastica_tip(L: float, EI: float, q: float) -> np.ndarray:
 
 def test_cantilever_large_load_matches_the_elastica():
     # The paper's case: 10 kN over 100 m on D = 0.2 m, E = 110 GPa; Euler-Bernoulli would
-    # give a 145 m tip deflection, so only the elastica applies.
+    # give a 145 m tip deflection, so only the elastica applies. The tip ends at about
+    # (73.5, 61.0) m. Measured errors 0.097, 0.024, 0.0064 m: second order in N.
     L, D, E, w = 100.0, 0.2, 1.1e11, 100.0
     EI = E * math.pi * D ** 4 / 64
     ref = elastica_tip(L, EI, w)
+    assert 70 < ref[0] < 77 and 58 < ref[1] < 64  # a large deflection indeed
     errs = []
-    for n in (50, 100, 200):
+    for n in (25, 50, 100):
         _, tip = _cantilever(n, w)
         errs.append(np.hypot(tip[0] - ref[0], tip[2] - ref[1]))
-    assert errs[-1] < 0.01 * L
-    assert errs[0] > errs[1] > errs[2]  # converges as N grows
+    assert errs[-1] < 0.01  # 1e-4 of the length
+    order = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
+    assert all(o > 1.7 for o in order), (errs, order)
 
 
 def _cable_shape_ode(sc, anchor_force: np.ndarray, wind) -> callable:
@@ -160,10 +164,18 @@ def test_static_tether_shape_matches_cable_equation_integration():
                     t_eval=s_mid, rtol=1e-10, atol=1e-8)
     assert sol.success
     dev = np.linalg.norm(sol.y[:3].T - sn.segment_positions, axis=1)
-    # 600 m of cable, 155 m downwind: the discrete chain stays within 0.5 m of the
-    # continuous cable everywhere (1e-3 of its length)
-    assert np.max(dev) < 0.5, np.max(dev)
+    # 600 m of cable, 161 m downwind: the discrete chain stays within 5 mm of the
+    # continuous cable everywhere (measured 0.7 mm)
+    assert np.max(dev) < 5e-3, np.max(dev)
     assert sn.balloon_position[0] > 100.0  # really deflected
+    # the other end: the integrated tension at s = L equals the bridle's pull on the top
+    # segment (the independent integration only used the anchor end)
+    sol_top = solve_ivp(rhs, (0, L), np.concatenate([np.zeros(3), sn.anchor_force]),
+                        rtol=1e-10, atol=1e-8)
+    T_top = sol_top.y[3:, -1]
+    pull = -sn.balloon_tether_force  # the bridle pulls the confluence towards the balloon
+    assert np.linalg.norm(T_top - pull) < 1e-3 * np.linalg.norm(pull), (T_top, pull)
+    assert np.linalg.norm(sol_top.y[:3, -1] - s.top_point(res.state)) < 5e-3
 
 
 def test_ground_contact_holds_a_cable_lying_on_the_ground():

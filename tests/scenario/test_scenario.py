@@ -43,7 +43,7 @@ def test_table_sweeps_differ_only_where_they_should():
         220, 320, 420]
     bands = [(load(f'gust_{p}').wind.gusts[0].z_min_m, load(f'gust_{p}').wind.gusts[0].z_max_m)
              for p in ('upper', 'middle', 'bottom')]
-    assert bands == [(300.0, 600.0), (150.0, 450.0), (0.0, 300.0)]
+    assert bands == [(300.0, math.inf), (150.0, 450.0), (0.0, 300.0)]
     assert [load(f'gust_dir_{d}').wind.gusts[0].direction_deg for d in (0, 10, 20)] == [
         0.0, 10.0, 20.0]
 

@@ -301,9 +301,10 @@ def _summary(sc: Scenario, sim: Simulation, st: RunStats, dur: float, wall: floa
         },
         'error': error,
         'notes': ('balloon X = downwind displacement, Y = descent below the calm-air '
-                  'equilibrium height (m); pitch nose-up positive, yaw/roll about the '
-                  "paper's axes (deg); joint torques in the joint frame: x/y bending, z "
-                  'torsion; axial force excludes the anchor joint'),
+                  'equilibrium height (m); pitch nose-up positive, yaw about the vertical, '
+                  "roll about the paper's X axis (nose to tail) (deg); joint torques in the "
+                  'joint frame: x/y bending, z torsion; axial force excludes the anchor '
+                  'joint'),
     }
     if st.x:
         out['balloon'] = {

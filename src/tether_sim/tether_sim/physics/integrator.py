@@ -39,6 +39,7 @@ MAX_HALVINGS = 6  # Maximum levels of step halving before giving up.
 DIVERGENCE_RATE = 1.0  # Newton contraction rate at or above which an attempt is abandoned.
 SLOW_RATE = 0.4  # Contraction rate above which the Jacobian is refreshed next step.
 JAC_EPS = 1e-7  # Relative finite-difference perturbation of velocities.
+MAX_STEP_RATIO = 2.0  # Largest growth of the step from one substep to the next.
 SPEED_LIMIT = 1e3  # Any body faster than this [m/s or rad/s] means the run has diverged.
 
 
@@ -112,9 +113,16 @@ class BDF2Integrator:
         # kernel work arrays
         self._G = np.zeros((B, 6))
         self._G0 = np.zeros((B, 6))
+        self._P_t = np.zeros((B, 3))
         self._r = np.zeros((B, 3))
         self._q = np.zeros((B, 4))
         self.last_wind = np.zeros((B, 3))
+
+    def _momentum(self, st: State) -> np.ndarray:
+        out = np.empty_like(st.v)
+        s = self.system
+        K.linear_momentum(st.q, st.v, s.mass, s.madd, out)
+        return out
 
     # ----------------------------------------------------------------------------------
     def step(self) -> StepInfo:
@@ -125,6 +133,8 @@ class BDF2Integrator:
         level = 0
         while self.t < t_end - 1e-12 * self.dt:
             h = min(self.dt / 2 ** level, t_end - self.t)
+            if self.h_prev > 0:  # variable-step BDF2 is zero-stable for ratios < 1 + sqrt 2
+                h = min(h, MAX_STEP_RATIO * self.h_prev)
             ok, msg, it = self._step_impl(h)
             iters += it
             if ok:
@@ -150,9 +160,10 @@ class BDF2Integrator:
     def _jacobian(self, V: np.ndarray, r_t: np.ndarray, q_n: np.ndarray, xi_t: np.ndarray,
                   V_t: np.ndarray, gamma: float, wind: np.ndarray) -> bool:
         s = self.system
-        K.residual(V, r_t, q_n, xi_t, V_t, gamma, wind, *s.model_args, self._G0, self._r,
-                   self._q, s.F, s.Rw, s.Tw, s.jf, s.jt, s.bt, s.aux)
-        K.jacobian_banded(V, r_t, q_n, xi_t, V_t, gamma, wind, *s.model_args, self._G0,
+        K.residual(V, r_t, q_n, xi_t, V_t, self._P_t, gamma, wind, *s.model_args, self._G0,
+                   self._r, self._q, s.F, s.Rw, s.Tw, s.jf, s.jt, s.bt, s.aux)
+        K.jacobian_banded(V, r_t, q_n, xi_t, V_t, self._P_t, gamma, wind, *s.model_args,
+                          self._G0,
                           self._ab, JAC_EPS, self._G, self._r, self._q, s.F, s.Rw, s.Tw,
                           s.jf, s.jt, s.bt, s.aux)
         self.counters.nfev += 1 + 18
@@ -172,11 +183,13 @@ class BDF2Integrator:
         s = self.system
         st = self.state
         Vn = st.V
+        Pn = self._momentum(st)
         if self.prev is None:
             a1, a2, beta = 1.0, 0.0, 1.0
             r_t = st.r.copy()
             xi_t = np.zeros_like(st.r)
             V_t = Vn.copy()
+            self._P_t = Pn
             V = Vn.copy()
         else:
             w = h / self.h_prev
@@ -188,6 +201,7 @@ class BDF2Integrator:
             xi_t = -a2 * _qlog_rel(st.q, pv.q)
             Vp = pv.V
             V_t = a1 * Vn - a2 * Vp
+            self._P_t = a1 * Pn - a2 * self._momentum(pv)
             V = Vn + w * (Vn - Vp)
         gamma = beta * h
         t1 = self.t + h
@@ -235,8 +249,8 @@ class BDF2Integrator:
         for k in range(NEWTON_MAXITER):
             K.advance(V, r_t, q_n, xi_t, gamma, self._r, self._q)
             wind = s.wind_at(self._r, t1)
-            K.residual(V, r_t, q_n, xi_t, V_t, gamma, wind, *s.model_args, G, self._r,
-                       self._q, s.F, s.Rw, s.Tw, s.jf, s.jt, s.bt, s.aux)
+            K.residual(V, r_t, q_n, xi_t, V_t, self._P_t, gamma, wind, *s.model_args, G,
+                       self._r, self._q, s.F, s.Rw, s.Tw, s.jf, s.jt, s.bt, s.aux)
             self.counters.nfev += 1
             if not np.isfinite(G).all():
                 return False, 'non-finite residual', k + 1, V, wind

@@ -117,9 +117,7 @@ def _joint(Ra, qa, ra, va, wa_w, sa, Rb, qb, rb, vb, wb_w, sb, K, C, jf, jt, j, 
     ts = right_jacobian_inv_apply(phi, (K[3] * phi[0], K[4] * phi[1], K[5] * phi[2]))
     t = (ts[0] + C[3] * wr[0], ts[1] + C[4] * wr[1], ts[2] + C[5] * wr[2])
     jf[j, 0], jf[j, 1], jf[j, 2] = f[0], f[1], f[2]
-    jt[j, 0] = K[3] * phi[0] + C[3] * wr[0]
-    jt[j, 1] = K[4] * phi[1] + C[4] * wr[1]
-    jt[j, 2] = K[5] * phi[2] + C[5] * wr[2]
+    jt[j, 0], jt[j, 1], jt[j, 2] = t[0], t[1], t[2]
     f_w = rot(Ra, f)
     t_w = rot(Ra, t)
     if ia >= 0:
@@ -341,28 +339,46 @@ def log_relative(qa, qb, out):
 
 
 @njit(cache=True)
-def residual(V, r_t, q_n, xi_t, V_t, gamma, wind, n_seg, sp, diam, mass, inertia, madd,
+def linear_momentum(q, v, mass, madd, out):
+    """World linear momentum ``m v + R A R^T v`` (B, 3) including added mass [kg m/s]."""
+    R = np.empty((3, 3))
+    for b in range(q.shape[0]):
+        quat_to_matrix(q[b], R)
+        vb = rot_t(R, (v[b, 0], v[b, 1], v[b, 2]))
+        pa = rot(R, (madd[b, 0] * vb[0], madd[b, 1] * vb[1], madd[b, 2] * vb[2]))
+        for k in range(3):
+            out[b, k] = mass[b] * v[b, k] + pa[k]
+
+
+@njit(cache=True)
+def residual(V, r_t, q_n, xi_t, V_t, P_t, gamma, wind, n_seg, sp, diam, mass, inertia, madd,
              jK, jC, att, l0, lk, lc, G, r, q, F, Rw, Tw, jf, jt, bt, aux):
-    """Residual of one implicit BDF step in velocity form, ``G (B, 6)``.
+    """Residual of one implicit BDF step, ``G (B, 6)``.
 
-    .. math:: G_{lin} = (m I + R A R^T)(v - \\tilde v) - \\gamma F_{lin}, \\qquad
-              G_{rot} = J (\\omega - \\tilde\\omega) - \\gamma (\\tau - \\omega \\times J\\omega)
+    .. math:: G_{lin} = p(v, R) - \\tilde p - \\gamma F_{lin}, \\qquad
+              G_{rot} = J (\\omega - \\tilde\\omega)
+                        - \\gamma (\\tau - \\omega \\times J\\omega - v_b \\times A v_b)
 
-    with added mass ``A = diag(madd)`` in the body frame (in the mass matrix, never lagged)
-    and ``J`` including the added rotational inertia. ``r``, ``q`` receive the positions.
+    Kirchhoff's equations with added mass ``A = diag(madd)`` (body frame, in the mass
+    matrix, never lagged): the BDF acts on the world linear momentum
+    ``p = m v + R A R^T v`` and the Munk moment ``v_b x A v_b`` completes the rotational
+    equation, so the kinetic energy ``1/2 m v^2 + 1/2 v_b^T A v_b + 1/2 w^T J w`` is
+    exactly what the equations conserve. ``J`` includes the added rotational inertia;
+    velocities are ground-relative, as the paper's added-mass forces are. ``r``, ``q``
+    receive the positions.
     """
     advance(V, r_t, q_n, xi_t, gamma, r, q)
     forces(r, q, V[:, 0:3], V[:, 3:6], wind, n_seg, sp, diam, mass, jK, jC, att, l0, lk, lc,
            F, Rw, Tw, jf, jt, bt, aux)
     for b in range(V.shape[0]):
-        dv = (V[b, 0] - V_t[b, 0], V[b, 1] - V_t[b, 1], V[b, 2] - V_t[b, 2])
-        a = rot_t(Rw[b], dv)
-        ma = rot(Rw[b], (madd[b, 0] * a[0], madd[b, 1] * a[1], madd[b, 2] * a[2]))
+        vb = rot_t(Rw[b], (V[b, 0], V[b, 1], V[b, 2]))
+        avb = (madd[b, 0] * vb[0], madd[b, 1] * vb[1], madd[b, 2] * vb[2])
+        pa = rot(Rw[b], avb)
         for k in range(3):
-            G[b, k] = mass[b] * dv[k] + ma[k] - gamma * F[b, k]
+            G[b, k] = mass[b] * V[b, k] + pa[k] - P_t[b, k] - gamma * F[b, k]
         om = (V[b, 3], V[b, 4], V[b, 5])
         Jw = rot(inertia[b], om)
-        gyro = cross(om, Jw)
+        gyro = add(cross(om, Jw), cross(vb, avb))
         dw = sub(om, (V_t[b, 3], V_t[b, 4], V_t[b, 5]))
         Jdw = rot(inertia[b], dw)
         for k in range(3):
@@ -370,7 +386,8 @@ def residual(V, r_t, q_n, xi_t, V_t, gamma, wind, n_seg, sp, diam, mass, inertia
 
 
 @njit(cache=True)
-def jacobian_banded(V, r_t, q_n, xi_t, V_t, gamma, wind, n_seg, sp, diam, mass, inertia, madd,
+def jacobian_banded(V, r_t, q_n, xi_t, V_t, P_t, gamma, wind, n_seg, sp, diam, mass, inertia,
+                    madd,
                     jK, jC, att, l0, lk, lc, G0, ab, eps_scale,
                     G, r, q, F, Rw, Tw, jf, jt, bt, aux):
     """Finite-difference Newton matrix ``dG/dV`` in LAPACK band storage ``ab``.
@@ -391,8 +408,9 @@ def jacobian_banded(V, r_t, q_n, xi_t, V_t, gamma, wind, n_seg, sp, diam, mass, 
             for b in range(color, B, 3):
                 h = eps_scale * (1.0 + abs(V[b, d]))
                 Vp[b, d] = V[b, d] + h
-            residual(Vp, r_t, q_n, xi_t, V_t, gamma, wind, n_seg, sp, diam, mass, inertia,
-                     madd, jK, jC, att, l0, lk, lc, G, r, q, F, Rw, Tw, jf, jt, bt, aux)
+            residual(Vp, r_t, q_n, xi_t, V_t, P_t, gamma, wind, n_seg, sp, diam, mass,
+                     inertia, madd, jK, jC, att, l0, lk, lc, G, r, q, F, Rw, Tw, jf, jt, bt,
+                     aux)
             for b in range(color, B, 3):
                 h = Vp[b, d] - V[b, d]
                 col = b * NDOF + d

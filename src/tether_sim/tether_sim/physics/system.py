@@ -73,6 +73,7 @@ class Snapshot:
     balloon_acceleration: np.ndarray | None  # (3,) [m/s^2], world
     balloon_rpy_ros: tuple[float, float, float] | None  # REP 103 roll, pitch, yaw [rad]
     balloon_paper_angles_deg: tuple[float, float, float] | None  # pitch (nose up +), yaw, roll
+    # (yaw about the vertical, roll about the paper's X axis, nose to tail) [deg]
     segment_positions: np.ndarray  # (N, 3) [m]
     segment_quaternions: np.ndarray  # (N, 4)
     joint_force: np.ndarray  # (N, 3) [N], joint frame
@@ -144,8 +145,12 @@ class System:
         for j in range(n):
             if j == 0:
                 if tp.anchor == 'clamped':
+                    # the clamp carries the curvature of half a segment (ground to the
+                    # first segment's centre): twice a bushing's rotational stiffness,
+                    # which makes the cantilever second order in N
                     k = bushing_stiffness(tp.youngs_modulus_pa, tp.poisson_ratio, d_joint[0], L,
                                           tp.torsion_factor)
+                    k[3:] *= 2.0
                 else:
                     k = spherical_stiffness(tp.youngs_modulus_pa, d_joint[0], L)
                 m_eff = self.mass[0]
@@ -306,7 +311,9 @@ class System:
             dev = np.array([ref[0], -ref[1], -ref[2], -ref[3]])
             dq = quat_mul_np(dev, qb)
             droll, dpitch, dyaw = ros_rpy(dq)
-            paper = (-math.degrees(dpitch), math.degrees(dyaw), math.degrees(droll))
+            # paper axes: pitch nose-up positive, yaw about the vertical, roll about the
+            # paper's X (nose to tail), i.e. minus REP 103 roll about the nose
+            paper = (-math.degrees(dpitch), math.degrees(dyaw), -math.degrees(droll))
             u = state.r[n] + self.att @ Rb.T - self.top_point(state)
             u /= np.linalg.norm(u, axis=1)[:, None]
             btf = -(self.bt[:, None] * u).sum(axis=0)

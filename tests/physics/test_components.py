@@ -1,0 +1,159 @@
+"""Component laws against the paper's numbers: wind, gusts, aerodynamics, frames, inertia."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tether_sim.physics import kernels as K
+from tether_sim.physics.balloon import inertia_body
+from tether_sim.physics.rotations import quat_from_yaw, quat_mul_np
+from tether_sim.physics.statics import solve_static
+from tether_sim.physics.system import BALLOON_HEADING_RAD, System
+from tether_sim.physics.wind import (
+    ConstantGust,
+    GaussianGust,
+    GustBand,
+    GustyWind,
+    LogProfileWind,
+    TabulatedWind,
+    cubic_step,
+)
+from tether_sim.simulation import build_system
+
+from .conftest import scenario
+
+
+def test_log_profile_matches_paper_notes_numbers():
+    # PAPER_NOTES Sec. 2: Z0 = 2.50e-4 m, U(10) = 11.09, U(300) = 14.65, U(600) = 15.37 m/s
+    w = LogProfileWind(0.4186)
+    assert w.roughness_length_m == pytest.approx(2.50e-4, rel=2e-3)
+    assert w.speed(np.array([0.0, 5.0, 10.0, 300.0, 600.0])) == pytest.approx(
+        [11.09, 11.09, 11.09, 14.65, 15.37], abs=0.01)
+
+
+def test_constant_gust_has_the_described_shape():
+    # Eq. 28 as described: 0 -> 10 m/s over 0-2 s, hold to 62 s, back to 0 over 62-64 s
+    g = ConstantGust(10.0, 0.0, 2.0, 62.0, 2.0)
+    assert [g.speed(t) for t in (-1, 0, 1, 2, 30, 62, 63, 64, 90)] == pytest.approx(
+        [0, 0, 5, 10, 10, 10, 5, 0, 0])
+    assert g.speed(0.5) == pytest.approx(10 * cubic_step(0.5, 0, 0, 2, 1))
+    assert cubic_step(0.5, 0, 0, 2, 1) == pytest.approx(0.25 ** 2 * (3 - 0.5))
+
+
+def test_gaussian_gust_peaks_at_9_97_m_s():
+    g = GaussianGust(25 / math.sqrt(2 * math.pi), 30.0, 1.0)  # Eq. 29
+    assert g.speed(30.0) == pytest.approx(9.974, abs=1e-3)
+    assert g.speed(31.0) == pytest.approx(9.974 * math.exp(-0.5), abs=1e-3)
+
+
+def test_gusts_act_only_inside_their_band_and_direction():
+    band = GustBand(300.0, 450.0, math.radians(90))
+    w = GustyWind(LogProfileWind(0.4186), (ConstantGust(10.0, 0, 2, 62, 2, band),))
+    pts = np.array([[0, 0, 200.0], [0, 0, 300.0], [0, 0, 400.0], [0, 0, 500.0]])
+    base = LogProfileWind(0.4186).velocity(pts, 10.0)
+    du = w.velocity(pts, 10.0) - base
+    assert du[:, 1] == pytest.approx([0, 10, 10, 0]) and du[:, 0] == pytest.approx(0)
+
+
+def test_tabulated_wind_interpolates_between_levels_and_holds_beyond():
+    t = TabulatedWind(np.array([[0, 10, 0, 0], [100, 20, 2, 0], [200, 20, 2, 1.0]]))
+    u = t.velocity(np.array([[0, 0, -5.0], [0, 0, 50.0], [0, 0, 150.0], [0, 0, 900.0]]), 0.0)
+    assert u.tolist() == [[10, 0, 0], [15, 1, 0], [20, 2, 0.5], [20, 2, 1.0]]
+    with pytest.raises(ValueError):
+        TabulatedWind(np.array([[0, 1, 0, 0], [0, 1, 0, 0]]))
+
+
+def test_case_a_wind_reaches_the_balloon_only():
+    s = build_system(scenario('case_a', 'system.tether.n_segments=10'))
+    u = s.wind_at(s.straight_state().r, 1.0)
+    assert np.all(u[:10] == 0) and u[10] == pytest.approx([15.0, 0, 0])
+    s = build_system(scenario('case_b', 'system.tether.n_segments=10'))
+    assert np.all(s.wind_at(s.straight_state().r, 1.0)[:, 0] > 11.0)
+
+
+def _balloon_aero(pitch_up_deg: float, wind: float = 15.0):
+    """Aerodynamic force (world) and body torque on the balloon, nose up by pitch."""
+    sc = scenario('case_a', 'system.tether.n_segments=4', f'wind.profile.speed_m_s={wind}')
+    s = build_system(sc)
+    st = s.straight_state()
+    n = s.n_seg
+    # nose-up pitch: a negative rotation about the body y axis (FLU, REP 103)
+    a = -math.radians(pitch_up_deg)
+    st.q[n] = quat_mul_np(quat_from_yaw(BALLOON_HEADING_RAD),
+                          [math.cos(a / 2), 0, math.sin(a / 2), 0])
+    st.r[n] = [0, 0, 700]  # far from the tether: the bridle is slack
+    no_aero = build_system(scenario('case_a', 'system.tether.n_segments=4',
+                                    'wind.profile.speed_m_s=0'))
+    F = s.forces(st, 0.0)[n]
+    F0 = no_aero.forces(st, 0.0)[n]
+    return F - F0, s.aux.copy()
+
+
+def test_balloon_aerodynamics_signs_and_magnitudes():
+    # Eq. 22 (signs restored): F_L = v^2 (-0.02177 th^2 + 3.248 th + 1.694),
+    # F_D = v^2 (0.03688 th^2 - 0.03553 th + 2.671), M_a = v^2 (-0.0005739 th^2
+    # - 17.56 th + 60.96), theta in deg, at rho = 1.15, S_b = 148.2, L_b = 33.29.
+    for th in (0.0, 3.0, 8.0):
+        dF, aux = _balloon_aero(th)
+        v2 = 15.0 ** 2
+        lift = v2 * (-0.02177 * th ** 2 + 3.248 * th + 1.694)
+        drag = v2 * (0.03688 * th ** 2 - 0.03553 * th + 2.671)
+        moment = v2 * (-0.0005739 * th ** 2 - 17.56 * th + 60.96)
+        assert aux[K.AUX_ALPHA_DEG] == pytest.approx(th, abs=1e-9)  # still air -> alpha = pitch
+        assert dF[0] == pytest.approx(drag, rel=2e-3)  # drag along the wind, +x
+        assert dF[2] == pytest.approx(lift, rel=2e-3)  # lift up
+        assert dF[1] == pytest.approx(0, abs=1e-6)
+        # nose-up pitch moment = negative torque about body +y
+        assert -dF[4] == pytest.approx(moment, rel=2e-3)
+    # restoring: the moment changes sign near the trim of +3.47 deg
+    assert -_balloon_aero(3.0)[0][4] > 0 > -_balloon_aero(4.0)[0][4]
+
+
+def test_paper_angles_map_both_ways():
+    s = build_system(scenario('case_a', 'system.tether.n_segments=4'))
+    st = s.straight_state()
+    n = s.n_seg
+    ref = quat_from_yaw(BALLOON_HEADING_RAD)
+    cases = {  # body-frame rotation (axis, angle) -> expected paper (pitch, yaw, roll)
+        'nose up 5': ((0, 1, 0), -5.0, (5.0, 0.0, 0.0)),
+        'yaw left 7': ((0, 0, 1), 7.0, (0.0, 7.0, 0.0)),
+        'roll about nose 3': ((1, 0, 0), 3.0, (0.0, 0.0, -3.0)),
+    }
+    for name, (axis, deg, expected) in cases.items():
+        h = math.radians(deg) / 2
+        st.q[n] = quat_mul_np(ref, [math.cos(h), *(math.sin(h) * np.array(axis))])
+        sn = s.snapshot(st, 0.0)
+        assert sn.balloon_paper_angles_deg == pytest.approx(expected, abs=1e-9), name
+    # nose up in the world: the nose (body +x) points upwind (-x) and up
+    h = math.radians(-5.0) / 2
+    st.q[n] = quat_mul_np(ref, [math.cos(h), 0, math.sin(h), 0])
+    from tether_sim.physics.rotations import quat_to_matrix_np
+    nose = quat_to_matrix_np(st.q[n])[:, 0]
+    assert nose[0] < 0 and nose[2] == pytest.approx(math.sin(math.radians(5.0)))
+
+
+def test_inertia_is_rotated_from_paper_axes_to_the_body_frame():
+    bp = scenario('paper_system').system.balloon
+    Ib = inertia_body(bp)
+    # roll (body x = paper -X): Ixx; pitch (body y = paper Z): Izz; yaw (body z = paper Y)
+    assert np.diag(Ib) == pytest.approx([46755.0, 197972.0, 171192.0])
+    # the X-Y product moves to body x-z with a sign flip (x = -X)
+    assert Ib[0, 2] == pytest.approx(31230.0) and Ib[2, 0] == pytest.approx(31230.0)
+    assert Ib[0, 1] == 0 and Ib[1, 2] == 0
+    assert np.all(np.linalg.eigvalsh(Ib) > 0)
+
+
+def test_case_a_equilibrium_balances_drag_with_the_anchor():
+    # the anchor's horizontal force equals the balloon's aerodynamic drag (no cable drag
+    # in case A), the vertical the free lift + aerodynamic lift - cable weight
+    s = build_system(scenario('case_a', 'system.tether.n_segments=40'))
+    calm = solve_static(System(s.params), s.straight_state())
+    sn = s.snapshot(solve_static(s, calm.state).state, 0.0)
+    aux = sn.aero
+    q = 0.5 * 1.15 * aux[K.AUX_SPEED] ** 2 * 148.2
+    drag_x = q * aux[K.AUX_CD]  # at rest the relative wind is the horizontal wind
+    assert sn.anchor_force[0] == pytest.approx(drag_x, rel=1e-4)
+    assert 3.0 < aux[K.AUX_ALPHA_DEG] < 6.0
