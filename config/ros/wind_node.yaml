@@ -13,5 +13,5 @@ wind:
     direction_deg: 0.0
     z_max_m: 700.0                # levels 0, z_step_m, ..., z_max_m (plus gust band edges)
     z_step_m: 10.0
-    publish_rate_hz: 20.0         # per simulated second
+    publish_rate_hz: 100.0        # per simulated second (the physics step is 0.01 s)
     profile_topic: /wind/profile

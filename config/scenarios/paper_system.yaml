@@ -45,6 +45,8 @@ system:
     alpha_limit_deg: 40.0          # Table 3: fits valid for |theta| <= 40 deg
     speed_limit_m_s: 50.0          # Table 3: v <= 50 m/s
     buoyancy_center_m: [0.0, 0.0, 0.0]   # Sec. 3: volume centre = centre of gravity
+    lateral_aerodynamics: none     # the paper's model: no side force, no yaw moment (Sec. 5.4);
+                                   # 'mirrored': yaw plane mirrors the pitch plane (MODEL.md)
   bridle:
     n_lines: 12                    # Fig. 2
     attach_x_semi_axis_m: 11.0     # ring under the hull (spheroid a = 16.6 m, b = 5.08 m)

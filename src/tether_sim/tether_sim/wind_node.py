@@ -70,7 +70,7 @@ class WindNode(Node):
                                       -360.0, 360.0, True))
         p('z_max_m', 700.0, _desc('highest level [m]', 1.0, 1e5, True))
         p('z_step_m', 10.0, _desc('level spacing [m]', 0.01, 1e4, True))
-        p('publish_rate_hz', 20.0, _desc('profile rate, per simulated second [Hz]', 0.1, 1000.0,
+        p('publish_rate_hz', 100.0, _desc('profile rate, per simulated second [Hz]', 0.1, 1000.0,
                                          True))
         p('profile_topic', '/wind/profile', _desc('output topic', read_only=True))
         gp = self.get_parameter

@@ -113,16 +113,9 @@ class BDF2Integrator:
         # kernel work arrays
         self._G = np.zeros((B, 6))
         self._G0 = np.zeros((B, 6))
-        self._P_t = np.zeros((B, 3))
         self._r = np.zeros((B, 3))
         self._q = np.zeros((B, 4))
         self.last_wind = np.zeros((B, 3))
-
-    def _momentum(self, st: State) -> np.ndarray:
-        out = np.empty_like(st.v)
-        s = self.system
-        K.linear_momentum(st.q, st.v, s.mass, s.madd, out)
-        return out
 
     # ----------------------------------------------------------------------------------
     def step(self) -> StepInfo:
@@ -160,9 +153,9 @@ class BDF2Integrator:
     def _jacobian(self, V: np.ndarray, r_t: np.ndarray, q_n: np.ndarray, xi_t: np.ndarray,
                   V_t: np.ndarray, gamma: float, wind: np.ndarray) -> bool:
         s = self.system
-        K.residual(V, r_t, q_n, xi_t, V_t, self._P_t, gamma, wind, *s.model_args, self._G0,
+        K.residual(V, r_t, q_n, xi_t, V_t, gamma, wind, *s.model_args, self._G0,
                    self._r, self._q, s.F, s.Rw, s.Tw, s.jf, s.jt, s.bt, s.aux)
-        K.jacobian_banded(V, r_t, q_n, xi_t, V_t, self._P_t, gamma, wind, *s.model_args,
+        K.jacobian_banded(V, r_t, q_n, xi_t, V_t, gamma, wind, *s.model_args,
                           self._G0,
                           self._ab, JAC_EPS, self._G, self._r, self._q, s.F, s.Rw, s.Tw,
                           s.jf, s.jt, s.bt, s.aux)
@@ -183,13 +176,11 @@ class BDF2Integrator:
         s = self.system
         st = self.state
         Vn = st.V
-        Pn = self._momentum(st)
         if self.prev is None:
             a1, a2, beta = 1.0, 0.0, 1.0
             r_t = st.r.copy()
             xi_t = np.zeros_like(st.r)
             V_t = Vn.copy()
-            self._P_t = Pn
             V = Vn.copy()
         else:
             w = h / self.h_prev
@@ -201,7 +192,6 @@ class BDF2Integrator:
             xi_t = -a2 * _qlog_rel(st.q, pv.q)
             Vp = pv.V
             V_t = a1 * Vn - a2 * Vp
-            self._P_t = a1 * Pn - a2 * self._momentum(pv)
             V = Vn + w * (Vn - Vp)
         gamma = beta * h
         t1 = self.t + h
@@ -249,7 +239,7 @@ class BDF2Integrator:
         for k in range(NEWTON_MAXITER):
             K.advance(V, r_t, q_n, xi_t, gamma, self._r, self._q)
             wind = s.wind_at(self._r, t1)
-            K.residual(V, r_t, q_n, xi_t, V_t, self._P_t, gamma, wind, *s.model_args, G,
+            K.residual(V, r_t, q_n, xi_t, V_t, gamma, wind, *s.model_args, G,
                        self._r, self._q, s.F, s.Rw, s.Tw, s.jf, s.jt, s.bt, s.aux)
             self.counters.nfev += 1
             if not np.isfinite(G).all():

@@ -59,7 +59,8 @@ SP_AERO = 15  # 9 values: C_D (c2, c1, c0), C_L (c2, c1, c0), C_ma (c2, c1, c0)
 SP_CB_OFF = 24  # 3 values: centre of buoyancy in the body frame [m]
 SP_DIST = 27  # 3 values: distributed dead load [N/m], world
 SP_TIP = 30  # 3 values: tip dead load [N], world (no balloon)
-SP_SIZE = 33
+SP_LATERAL = 33  # 1.0: side force and yaw moment mirrored from the lift and pitch fits
+SP_SIZE = 34
 
 # Indices into the aerodynamic diagnostics vector ``aux``.
 AUX_ALPHA_DEG = 0  # angle of attack used by the fits (after clamping) [deg]
@@ -69,7 +70,8 @@ AUX_CL = 3
 AUX_CD = 4
 AUX_CM = 5
 AUX_OUT_OF_RANGE = 6  # 1.0 when alpha was clamped or speed exceeded the fit range
-AUX_SIZE = 7
+AUX_BETA_DEG = 7  # sideslip used by the mirrored lateral fits (nose left of the flow +) [deg]
+AUX_SIZE = 8
 
 SLACK_RAMP = 1e-3  # Stretch or penetration [m] over which contact/line damping fades in.
 
@@ -125,6 +127,19 @@ def _joint(Ra, qa, ra, va, wa_w, sa, Rb, qb, rb, vb, wb_w, sb, K, C, jf, jt, j, 
         _acc(Tw, ia, add(cross(arm_a, f_w), t_w))
     _acc(F, ib, scale(f_w, -1.0))
     _acc(Tw, ib, scale(add(cross(arm_b, f_w), t_w), -1.0))
+
+
+@njit(cache=True)
+def _fit_angle(a_raw, lim):
+    """Angle [deg] at which to evaluate a fit: tail-first flow (|a| > 90 deg) is mirrored
+    onto the nose-first range, sign(a) (180 - |a|), which keeps the forces continuous at
+    +-90 and +-180 deg, then clamped to the fits' validity +-lim."""
+    a = a_raw
+    if a > 90.0:
+        a = 180.0 - a
+    elif a < -90.0:
+        a = -180.0 - a
+    return min(lim, max(-lim, a))
 
 
 @njit(cache=True)
@@ -269,16 +284,9 @@ def forces(r, q, v, w, wind, n_seg, sp, diam, mass, jK, jC, att, l0, lk, lc,
         aux[AUX_SPEED] = spd
         aux[AUX_OUT_OF_RANGE] = 0.0
         if spd > 1e-9:
-            alpha_raw = math.degrees(math.atan2(-vrb[2], vrb[0]))
-            # Tail-first flow (|alpha| > 90 deg) is mirrored onto the nose-first range,
-            # alpha_eff = sign(alpha) (180 - |alpha|): continuous at +-90 and +-180 deg.
-            alpha = alpha_raw
-            if alpha > 90.0:
-                alpha = 180.0 - alpha
-            elif alpha < -90.0:
-                alpha = -180.0 - alpha
             lim = sp[SP_ALIM]
-            alpha = min(lim, max(-lim, alpha))
+            alpha_raw = math.degrees(math.atan2(-vrb[2], vrb[0]))
+            alpha = _fit_angle(alpha_raw, lim)
             if alpha != alpha_raw or spd > sp[SP_VLIM]:
                 aux[AUX_OUT_OF_RANGE] = 1.0
             cd = _poly(sp, SP_AERO, alpha)
@@ -294,13 +302,29 @@ def forces(r, q, v, w, wind, n_seg, sp, diam, mass, jK, jC, att, l0, lk, lc,
             _acc(F, nb, rot(Rw[nb], fb))
             # nose-up pitch moment is a negative rotation about body +y (FLU)
             _acc(Tw, nb, rot(Rw[nb], (0.0, -qs * cm * sp[SP_BLEN], 0.0)))
+            if sp[SP_LATERAL] > 0.0:
+                # the hull is symmetric about its x-y and x-z planes (Sec. 3): in the yaw
+                # plane, the odd parts of the lift and pitch-moment fits, at the sideslip
+                # beta = atan2(-v_y, v_x) (nose left of the flow positive), give the side
+                # force (towards the nose's side) and the restoring yaw moment
+                beta_raw = math.degrees(math.atan2(-vrb[1], vrb[0]))
+                beta = _fit_angle(beta_raw, lim)
+                if beta != beta_raw:
+                    aux[AUX_OUT_OF_RANGE] = 1.0
+                es = (-uh[1] * uh[0], 1.0 - uh[1] * uh[1], -uh[1] * uh[2])
+                esn = norm(es)
+                if esn > 1e-12:
+                    es = scale(es, 1.0 / esn)
+                _acc(F, nb, rot(Rw[nb], scale(es, qs * sp[SP_AERO + 4] * beta)))
+                _acc(Tw, nb, rot(Rw[nb], (0.0, 0.0, qs * sp[SP_AERO + 7] * beta * sp[SP_BLEN])))
+                aux[AUX_BETA_DEG] = beta
             aux[AUX_ALPHA_DEG] = alpha
             aux[AUX_ALPHA_RAW_DEG] = alpha_raw
             aux[AUX_CL] = cl
             aux[AUX_CD] = cd
             aux[AUX_CM] = cm
         else:
-            for k in (AUX_ALPHA_DEG, AUX_ALPHA_RAW_DEG, AUX_CL, AUX_CD, AUX_CM):
+            for k in (AUX_ALPHA_DEG, AUX_ALPHA_RAW_DEG, AUX_CL, AUX_CD, AUX_CM, AUX_BETA_DEG):
                 aux[k] = 0.0
     else:
         tip = (sp[SP_TIP], sp[SP_TIP + 1], sp[SP_TIP + 2])
@@ -339,46 +363,32 @@ def log_relative(qa, qb, out):
 
 
 @njit(cache=True)
-def linear_momentum(q, v, mass, madd, out):
-    """World linear momentum ``m v + R A R^T v`` (B, 3) including added mass [kg m/s]."""
-    R = np.empty((3, 3))
-    for b in range(q.shape[0]):
-        quat_to_matrix(q[b], R)
-        vb = rot_t(R, (v[b, 0], v[b, 1], v[b, 2]))
-        pa = rot(R, (madd[b, 0] * vb[0], madd[b, 1] * vb[1], madd[b, 2] * vb[2]))
-        for k in range(3):
-            out[b, k] = mass[b] * v[b, k] + pa[k]
-
-
-@njit(cache=True)
-def residual(V, r_t, q_n, xi_t, V_t, P_t, gamma, wind, n_seg, sp, diam, mass, inertia, madd,
+def residual(V, r_t, q_n, xi_t, V_t, gamma, wind, n_seg, sp, diam, mass, inertia, madd,
              jK, jC, att, l0, lk, lc, G, r, q, F, Rw, Tw, jf, jt, bt, aux):
-    """Residual of one implicit BDF step, ``G (B, 6)``.
+    """Residual of one implicit BDF step in velocity form, ``G (B, 6)``.
 
-    .. math:: G_{lin} = p(v, R) - \\tilde p - \\gamma F_{lin}, \\qquad
-              G_{rot} = J (\\omega - \\tilde\\omega)
-                        - \\gamma (\\tau - \\omega \\times J\\omega - v_b \\times A v_b)
+    .. math:: G_{lin} = (m I + R A R^T)(v - \\tilde v) - \\gamma F_{lin}, \\qquad
+              G_{rot} = J (\\omega - \\tilde\\omega) - \\gamma (\\tau - \\omega \\times J\\omega)
 
-    Kirchhoff's equations with added mass ``A = diag(madd)`` (body frame, in the mass
-    matrix, never lagged): the BDF acts on the world linear momentum
-    ``p = m v + R A R^T v`` and the Munk moment ``v_b x A v_b`` completes the rotational
-    equation, so the kinetic energy ``1/2 m v^2 + 1/2 v_b^T A v_b + 1/2 w^T J w`` is
-    exactly what the equations conserve. ``J`` includes the added rotational inertia;
-    velocities are ground-relative, as the paper's added-mass forces are. ``r``, ``q``
-    receive the positions.
+    with added mass ``A = diag(madd)`` in the body frame, in the mass matrix at the new
+    attitude (never lagged), acting on the ground-relative acceleration as the paper's
+    ``F_add = -sigma_b M r''`` does, and ``J`` including the added rotational inertia. There
+    is deliberately no Munk moment ``v_b x A v_b``: the steady part of it is inside the
+    measured pitch-moment fit for the air-relative flow, and a ground-relative one makes the
+    balloon tumble in a wind (MODEL.md). ``r``, ``q`` receive the positions.
     """
     advance(V, r_t, q_n, xi_t, gamma, r, q)
     forces(r, q, V[:, 0:3], V[:, 3:6], wind, n_seg, sp, diam, mass, jK, jC, att, l0, lk, lc,
            F, Rw, Tw, jf, jt, bt, aux)
     for b in range(V.shape[0]):
-        vb = rot_t(Rw[b], (V[b, 0], V[b, 1], V[b, 2]))
-        avb = (madd[b, 0] * vb[0], madd[b, 1] * vb[1], madd[b, 2] * vb[2])
-        pa = rot(Rw[b], avb)
+        dv = (V[b, 0] - V_t[b, 0], V[b, 1] - V_t[b, 1], V[b, 2] - V_t[b, 2])
+        a = rot_t(Rw[b], dv)
+        ma = rot(Rw[b], (madd[b, 0] * a[0], madd[b, 1] * a[1], madd[b, 2] * a[2]))
         for k in range(3):
-            G[b, k] = mass[b] * V[b, k] + pa[k] - P_t[b, k] - gamma * F[b, k]
+            G[b, k] = mass[b] * dv[k] + ma[k] - gamma * F[b, k]
         om = (V[b, 3], V[b, 4], V[b, 5])
         Jw = rot(inertia[b], om)
-        gyro = add(cross(om, Jw), cross(vb, avb))
+        gyro = cross(om, Jw)
         dw = sub(om, (V_t[b, 3], V_t[b, 4], V_t[b, 5]))
         Jdw = rot(inertia[b], dw)
         for k in range(3):
@@ -386,7 +396,7 @@ def residual(V, r_t, q_n, xi_t, V_t, P_t, gamma, wind, n_seg, sp, diam, mass, in
 
 
 @njit(cache=True)
-def jacobian_banded(V, r_t, q_n, xi_t, V_t, P_t, gamma, wind, n_seg, sp, diam, mass, inertia,
+def jacobian_banded(V, r_t, q_n, xi_t, V_t, gamma, wind, n_seg, sp, diam, mass, inertia,
                     madd,
                     jK, jC, att, l0, lk, lc, G0, ab, eps_scale,
                     G, r, q, F, Rw, Tw, jf, jt, bt, aux):
@@ -408,7 +418,7 @@ def jacobian_banded(V, r_t, q_n, xi_t, V_t, P_t, gamma, wind, n_seg, sp, diam, m
             for b in range(color, B, 3):
                 h = eps_scale * (1.0 + abs(V[b, d]))
                 Vp[b, d] = V[b, d] + h
-            residual(Vp, r_t, q_n, xi_t, V_t, P_t, gamma, wind, n_seg, sp, diam, mass,
+            residual(Vp, r_t, q_n, xi_t, V_t, gamma, wind, n_seg, sp, diam, mass,
                      inertia, madd, jK, jC, att, l0, lk, lc, G, r, q, F, Rw, Tw, jf, jt, bt,
                      aux)
             for b in range(color, B, 3):

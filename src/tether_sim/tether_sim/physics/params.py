@@ -99,6 +99,10 @@ class BalloonParams:
     speed_limit_m_s: float = p('m/s', 0.0, INF, 'fit validity; faster air is counted')
     buoyancy_center_m: tuple[float, float, float] = p(
         'm', doc='centre of buoyancy in the body frame (FLU); paper: at the CG')
+    lateral_aerodynamics: Literal['mirrored', 'none'] = p(
+        '-', doc="'mirrored': side force and yaw moment from the odd parts of the lift and "
+        "pitch-moment fits at the sideslip angle (symmetric hull); 'none': the paper's "
+        'literal model, which has no yaw stiffness (MODEL.md)')
 
 
 @dataclass(frozen=True)

@@ -201,6 +201,7 @@ class System:
                                            bp.pitch_moment.c2, bp.pitch_moment.c1,
                                            bp.pitch_moment.c0]
             sp[K.SP_CB_OFF:K.SP_CB_OFF + 3] = bp.buoyancy_center_m
+            sp[K.SP_LATERAL] = 1.0 if bp.lateral_aerodynamics == 'mirrored' else 0.0
             self.att = attachment_points(br)
             self.l0 = rest_lengths(br)
             self.lk = line_stiffness(br)
