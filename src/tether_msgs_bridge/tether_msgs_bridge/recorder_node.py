@@ -1,0 +1,299 @@
+"""A recorder node: subscribes raw to chosen topics and writes them to MCAP.
+
+`RecorderNode` records the CDR bytes it receives unchanged (``raw=True`` subscriptions)
+with `Ros2McapWriter`, in the layout ``ros2 bag`` reads. Topics are chosen by the
+``topics`` list and/or the ``topic_regex`` (matched against the whole name, as
+``ros2 bag record --regex`` does) and found by polling the ROS graph, so topics that
+appear later are recorded from then on. For each topic the subscription adapts to what
+the publishers offer, as rosbag2 does: reliable if every publisher is reliable (else best
+effort), transient local if every publisher is (else volatile), so latched messages sent
+before the recorder started arrive too. The publishers' profiles are stored as the
+channel's ``offered_qos_profiles``, for playback.
+
+Each message gets ``log_time`` = the node's clock when received (simulation time under
+``use_sim_time``) and ``publish_time`` = the middleware's source timestamp. The file is
+flushed every ``flush_period_s``, so a killed recorder loses at most that much (recover
+the rest with `tether_msgs_bridge.mcap_recover`); SIGINT or SIGTERM finalise the file.
+
+Console script::
+
+    tether-record -o OUT.mcap [--topics /a /b] [--regex '/tether/.*'] [--ros-args ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import importlib
+import re
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from tether_msgs_bridge.mcap_writer import (
+    DEFAULT_CHUNK_SIZE,
+    QosProfile,
+    Ros2McapWriter,
+    normalize_type_name,
+)
+
+__all__ = ['RecorderNode', 'main', 'subscription_qos']
+
+NODE_NAME = 'tether_recorder'
+#: Queue depth of each recording subscription (rosbag2 uses 10; a Python callback can fall
+#: behind in bursts, so keep more).
+SUBSCRIPTION_DEPTH = 100
+
+
+def subscription_qos(offered: Sequence[QoSProfile]) -> QoSProfile:
+    """The QoS to subscribe with, given the publishers' offers (rosbag2's adaptation).
+
+    Reliable only if every publisher is reliable, transient local only if every publisher
+    is; otherwise best effort / volatile, which connect to any publisher.
+    """
+    reliable = bool(offered) and all(
+        q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+    latched = bool(offered) and all(
+        q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def _message_class(msg_type: str) -> Any:
+    pkg, namespace, name = normalize_type_name(msg_type).split('/')
+    return getattr(importlib.import_module(f'{pkg}.{namespace}'), name)
+
+
+class RecorderNode(Node):
+    """Record chosen topics, raw, to one MCAP file (see the module docstring).
+
+    Parameters (all read-only)
+    --------------------------
+    output : str
+        The ``.mcap`` file to write; it must not exist yet. Default:
+        ``tether_<YYYYmmdd-HHMMSS>.mcap`` in the working directory.
+    topics : string array
+        Topics to record (relative names are resolved in the node's namespace).
+    topic_regex : str
+        Also record every topic whose full name matches this regular expression.
+    chunk_size : int
+        Uncompressed MCAP chunk size [bytes].
+    compression : str
+        ``zstd``, ``lz4`` or ``none``.
+    discovery_period_s : float
+        How often the graph is polled for new topics [s].
+    flush_period_s : float
+        How often the current chunk is written out [s]; 0 only on exit.
+
+    At least one of ``topics`` and ``topic_regex`` must be given. Keyword arguments go to
+    ``Node`` (``context``, ``parameter_overrides``, ``namespace``, ...).
+    """
+
+    def __init__(self, node_name: str = NODE_NAME, **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        try:
+            self._setup()
+        except BaseException:
+            Node.destroy_node(self)  # a half-built recorder has no file to close
+            raise
+
+    def _setup(self) -> None:
+        read_only = {'read_only': True}
+        output = self.declare_parameter(
+            'output', '', ParameterDescriptor(
+                description='The .mcap file to write (must not exist); default '
+                            'tether_<time>.mcap', **read_only)).value
+        topics = self.declare_parameter(
+            'topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+                type=ParameterType.PARAMETER_STRING_ARRAY,
+                description='Topics to record', **read_only)).value
+        regex = self.declare_parameter(
+            'topic_regex', '', ParameterDescriptor(
+                description='Record every topic whose full name matches this regex',
+                **read_only)).value
+        chunk_size = self.declare_parameter(
+            'chunk_size', DEFAULT_CHUNK_SIZE, ParameterDescriptor(
+                description='Uncompressed MCAP chunk size [bytes]',
+                integer_range=[IntegerRange(from_value=256, to_value=1 << 30, step=1)],
+                **read_only)).value
+        compression = self.declare_parameter(
+            'compression', 'zstd', ParameterDescriptor(
+                description='Chunk compression: zstd, lz4 or none', **read_only)).value
+        discovery_period_s = self.declare_parameter(
+            'discovery_period_s', 0.2, ParameterDescriptor(
+                description='Graph polling period for new topics [s]',
+                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)],
+                **read_only)).value
+        flush_period_s = self.declare_parameter(
+            'flush_period_s', 1.0, ParameterDescriptor(
+                description='Period of writing out the current chunk [s]; 0: only on exit',
+                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)],
+                **read_only)).value
+
+        self._wanted = {self.resolve_topic_name(t) for t in (topics or []) if t}
+        self._regex = re.compile(regex) if regex else None
+        if not self._wanted and self._regex is None:
+            raise ValueError('nothing to record: set the parameter topics and/or topic_regex '
+                             "(topic_regex '.*' records every topic)")
+        path = Path(output or time.strftime('tether_%Y%m%d-%H%M%S.mcap'))
+        if path.exists():
+            raise FileExistsError(f'{path} exists; the recorder does not overwrite files')
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.output = path
+        self._writer = Ros2McapWriter(path, chunk_size=chunk_size, compression=compression)
+        self._recording_subs: dict[str, Any] = {}
+        self._skipped: set[str] = set()
+        self.create_timer(discovery_period_s, self.discover)
+        if flush_period_s > 0:
+            self.create_timer(flush_period_s, self._flush)
+        self.get_logger().info(f'recording to {path}')
+        self.discover()
+
+    # -- topics --
+
+    def wants(self, topic: str) -> bool:
+        """Whether a topic is chosen by ``topics`` or ``topic_regex``."""
+        return topic in self._wanted or (
+            self._regex is not None and self._regex.fullmatch(topic) is not None)
+
+    @property
+    def recorded_topics(self) -> dict[str, str]:
+        """Topic -> type of the topics subscribed so far."""
+        return self._writer.topics
+
+    @property
+    def message_count(self) -> int:
+        """Messages written so far."""
+        return self._writer.message_count
+
+    def discover(self) -> None:
+        """Subscribe to chosen topics that have appeared (and have a publisher)."""
+        if self._writer.closed:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recording_subs or topic in self._skipped or not self.wants(topic):
+                continue
+            if len(types) != 1:
+                self.get_logger().warning(f'not recording {topic}: it has several types {types}')
+                self._skipped.add(topic)
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue  # only subscribers so far: wait for a publisher's QoS
+            self._subscribe(topic, types[0], publishers)
+
+    def _subscribe(self, topic: str, msg_type: str, publishers: Sequence[Any]) -> None:
+        try:
+            msg_class = _message_class(msg_type)
+            hashes = {str(p.topic_type_hash) for p in publishers} - {'INVALID', ''}
+            self._writer.add_topic(
+                topic, msg_type, [QosProfile.from_rclpy(p.qos_profile) for p in publishers],
+                type_hash_override=hashes.pop() if len(hashes) == 1 else None)
+        except (ImportError, AttributeError, LookupError, ValueError) as exc:
+            self.get_logger().error(f'not recording {topic} [{msg_type}]: {exc}')
+            self._skipped.add(topic)
+            return
+        qos = subscription_qos([p.qos_profile for p in publishers])
+        self._recording_subs[topic] = self.create_subscription(
+            msg_class, topic, functools.partial(self._on_message, topic), qos, raw=True)
+        self.get_logger().info(
+            f'recording {topic} [{msg_type}] ({qos.reliability.name.lower()}, '
+            f'{qos.durability.name.lower()}; {len(publishers)} publisher(s))')
+
+    # -- messages --
+
+    def _on_message(self, topic: str, data: bytes, info: dict[str, int]) -> None:
+        log_time = self.get_clock().now().nanoseconds
+        publish_time = int(info.get('source_timestamp', 0) or 0) if info else 0
+        if self._writer.closed:
+            return
+        self._writer.write_serialized(topic, data, log_time,
+                                      publish_time if publish_time > 0 else log_time)
+
+    def _flush(self) -> None:
+        if not self._writer.closed:
+            self._writer.flush()
+
+    def close(self) -> None:
+        """Finalise the file (summary and indexes). Idempotent."""
+        if self._writer.closed:
+            return
+        self._writer.close()
+        text = (f'wrote {self._writer.message_count} messages on '
+                f'{len(self._writer.topics)} topics to {self.output}')
+        if self.context.ok():
+            self.get_logger().info(text)
+        else:  # after a signal the context is shut down and /rosout is gone
+            print(f'[{self.get_name()}] {text}', file=sys.stderr)
+
+    def destroy_node(self) -> None:
+        for sub in self._recording_subs.values():
+            self.destroy_subscription(sub)
+        self._recording_subs.clear()
+        self.close()
+        super().destroy_node()
+
+
+def _parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        prog='tether-record',
+        description='Record ROS 2 topics to an MCAP file that ros2 bag and Foxglove read. '
+                    'Stop with Ctrl-C (SIGINT) or SIGTERM; the file is then finalised.',
+        epilog='ROS arguments go after --ros-args, e.g. --ros-args -p use_sim_time:=true')
+    parser.add_argument('-o', '--output', help='the .mcap file to write (must not exist)')
+    parser.add_argument('--topics', nargs='+', metavar='TOPIC', help='topics to record')
+    parser.add_argument('--regex', help='also record topics whose full name matches this')
+    parser.add_argument('--chunk-size', type=int, help='uncompressed chunk size [bytes]')
+    parser.add_argument('--compression', choices=('zstd', 'lz4', 'none'))
+    return parser.parse_args(argv)
+
+
+def _overrides(args: argparse.Namespace) -> list[Parameter]:
+    values = {'output': args.output, 'topics': args.topics, 'topic_regex': args.regex,
+              'chunk_size': args.chunk_size, 'compression': args.compression}
+    return [Parameter(name, value=value) for name, value in values.items() if value is not None]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``tether-record``: record until SIGINT/SIGTERM, then finalise the file; exit 0.
+
+    ``argv`` are the arguments after the program name (default ``sys.argv[1:]``), ROS
+    arguments (``--ros-args ...``) included.
+    """
+    argv = ['tether-record', *(sys.argv[1:] if argv is None else argv)]
+    args = _parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    rclpy.init(args=argv)
+    node = None
+    try:
+        node = RecorderNode(parameter_overrides=_overrides(args))
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, FileExistsError, OSError) as exc:
+        print(f'tether-record: {exc}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,311 @@
+"""The recorder node: raw subscriptions to chosen topics, written unchanged to MCAP.
+
+A talker in another process publishes on four topics (one latched before the recorder
+starts, one that matches neither the list nor the regex); the recorder runs as the
+``tether-record`` console script in a third process and is stopped with SIGINT or
+SIGTERM (or killed, then recovered). The file must then be finalised (summary and
+statistics), readable by mcap and rosbags, and hold the talker's messages as
+``serialize_message`` gives them.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+import uuid
+import warnings
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import pytest
+from mcap.reader import make_reader
+
+from tether_msgs_bridge.mcap_recover import recover
+from tether_msgs_bridge.mcap_writer import load_qos_profiles, type_hash
+
+if TYPE_CHECKING:
+    from rclpy.context import Context
+
+pytestmark = pytest.mark.ros
+
+#: How long the talker, the recorder and discovery may take to be up [s]. Each child
+#: process needs ~1 s to start (shared/ROS2_NOTES.md); discovery on loopback 0.1-0.15 s.
+STARTUP_TIMEOUT_S = 20.0
+#: Time the recorder records once subscribed [s] (the talker publishes at ~100 Hz).
+RECORD_S = 0.8
+RECORDER_NODE = 'tether_recorder'
+
+# Builds the talker's messages from their index; run by the talker and by the test.
+_MESSAGES = textwrap.dedent("""
+    from array import array
+
+    from geometry_msgs.msg import PoseStamped
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+
+    LATCHED_TEXT = 'latched before the recorder started'
+
+
+    def make_pose(i):
+        msg = PoseStamped()
+        msg.header.stamp.sec = i
+        msg.header.stamp.nanosec = 1000 * i
+        msg.header.frame_id = 'world'
+        msg.pose.position.x = 0.5 * i
+        msg.pose.position.z = 580.0
+        msg.pose.orientation.w = 1.0
+        return msg
+
+
+    def make_array(i):
+        msg = Float64MultiArray()
+        msg.layout.dim = [MultiArrayDimension(label='segment', size=4, stride=12),
+                          MultiArrayDimension(label='xyz', size=3, stride=3)]
+        msg.data = array('d', [i + 0.25 * k for k in range(12)])
+        return msg
+""")
+
+_TALKER = _MESSAGES + textwrap.dedent("""
+    import sys
+    import time
+
+    import rclpy
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+
+    prefix, lifetime_s = sys.argv[1], float(sys.argv[2])
+    rclpy.init()
+    node = Node('recorder_test_talker')
+    latched_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    latched = node.create_publisher(String, prefix + '/status', latched_qos)
+    latched.publish(String(data=LATCHED_TEXT))
+    pose = node.create_publisher(PoseStamped, prefix + '/pose', 10)
+    arrays = node.create_publisher(Float64MultiArray, prefix + '/array', 10)
+    ignored = node.create_publisher(String, prefix + '/ignored', 10)
+    deadline = time.monotonic() + lifetime_s
+    i = 0
+    while time.monotonic() < deadline:
+        pose.publish(make_pose(i))
+        arrays.publish(make_array(i))
+        ignored.publish(String(data=str(i)))
+        i += 1
+        time.sleep(0.01)
+    node.destroy_node()
+    rclpy.try_shutdown()
+""")
+
+
+def _messages() -> dict[str, Any]:
+    namespace: dict[str, Any] = {}
+    exec(_MESSAGES, namespace)  # noqa: S102 (our own source, shared with the talker)
+    return namespace
+
+
+def _wait_for_recorder(observer: Any, topics: list[str], procs: list[subprocess.Popen[str]],
+                       timeout_s: float) -> None:
+    """Until the recorder node subscribes to every topic (seen from our own node)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for proc in procs:
+            if proc.poll() is not None:
+                out, err = proc.communicate()
+                pytest.fail(f'{proc.args[:2]} exited early ({proc.returncode}):\n{out}\n{err}')
+        if all(any(info.node_name == RECORDER_NODE
+                   for info in observer.get_subscriptions_info_by_topic(t)) for t in topics):
+            return
+        time.sleep(0.05)
+    pytest.fail(f'the recorder did not subscribe to {topics} within {timeout_s} s')
+
+
+def _stop(proc: subprocess.Popen[str]) -> tuple[str, str]:
+    if proc.poll() is None:
+        proc.terminate()
+    return proc.communicate(timeout=15)
+
+
+@pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM, signal.SIGKILL],
+                         ids=['SIGINT', 'SIGTERM', 'SIGKILL'])
+def test_tether_record_records_chosen_topics_raw(
+        rclpy_context: Context, tmp_path: Path, stop_signal: signal.Signals) -> None:
+    """SIGINT and SIGTERM finalise the file; after SIGKILL, `recover` finalises what the
+    recorder's periodic flush (every 0.2 s here) had written."""
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.node import Node
+    from rclpy.serialization import deserialize_message, serialize_message
+    from std_msgs.msg import Float64MultiArray, String
+
+    msgs = _messages()
+    # A topic prefix of our own: another session on the same domain id cannot interfere.
+    prefix = f'/rec_{uuid.uuid4().hex[:8]}'
+    output = tmp_path / 'rec' / 'run.mcap'
+    exe = shutil.which('tether-record', path=str(Path(sys.executable).parent))
+    assert exe, 'tether-record is not installed in the venv (scripts/setup.sh)'
+
+    observer = Node('recorder_test_observer', context=rclpy_context)
+    talker = subprocess.Popen([sys.executable, '-c', _TALKER, prefix, '60'],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    recorder = None
+    try:
+        # The latched message is published before the recorder exists.
+        deadline = time.monotonic() + STARTUP_TIMEOUT_S
+        while (not observer.get_publishers_info_by_topic(f'{prefix}/status')
+               and time.monotonic() < deadline):
+            time.sleep(0.05)
+        recorder = subprocess.Popen(
+            [exe, '-o', str(output), '--topics', f'{prefix}/pose', f'{prefix}/status',
+             '--regex', f'{prefix}/arr.*', '--ros-args', '-p', 'flush_period_s:=0.2'],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        wanted = [f'{prefix}/pose', f'{prefix}/status', f'{prefix}/array']
+        _wait_for_recorder(observer, wanted, [talker, recorder], STARTUP_TIMEOUT_S)
+        time.sleep(RECORD_S)
+        recorder.send_signal(stop_signal)
+        out, err = recorder.communicate(timeout=15)
+    finally:
+        if recorder is not None and recorder.poll() is None:
+            _stop(recorder)
+        _stop(talker)
+        observer.destroy_node()
+    if stop_signal == signal.SIGKILL:
+        assert recorder.returncode == -signal.SIGKILL
+        report = recover(output, tmp_path / 'recovered.mcap')
+        assert not report.complete and report.messages > 0
+        output = tmp_path / 'recovered.mcap'
+    else:
+        assert recorder.returncode == 0, f'exit {recorder.returncode}:\n{out}\n{err}'
+
+    # Finalised: the seeking reader finds the summary with its statistics.
+    with output.open('rb') as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == 'ros2'
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        records = [(channel.topic, message) for _, channel, message in reader.iter_messages()]
+    channels = {c.topic: c for c in summary.channels.values()}
+    assert set(channels) == set(wanted)  # not /ignored, nor /rosout etc.
+    assert summary.statistics.message_count == len(records)
+
+    by_topic: dict[str, list[Any]] = {t: [] for t in wanted}
+    for topic, message in records:
+        by_topic[topic].append(message)
+
+    # The latched message arrived although it was sent before the recorder subscribed:
+    # the subscription adapted to the publisher's transient-local durability.
+    (status,) = by_topic[f'{prefix}/status']
+    latched = String(data=msgs['LATCHED_TEXT'])
+    assert status.data == serialize_message(latched)  # a String's CDR has no padding
+    (status_qos,) = load_qos_profiles(channels[f'{prefix}/status'].metadata[
+        'offered_qos_profiles'])
+    assert status_qos.durability == 'transient_local' and status_qos.reliability == 'reliable'
+    (pose_qos,) = load_qos_profiles(channels[f'{prefix}/pose'].metadata['offered_qos_profiles'])
+    assert pose_qos.durability == 'volatile'
+
+    for topic, cls, make, index in [
+            (f'{prefix}/pose', PoseStamped, msgs['make_pose'], lambda m: m.header.stamp.sec),
+            (f'{prefix}/array', Float64MultiArray, msgs['make_array'],
+             lambda m: int(m.data[0]))]:
+        assert channels[topic].metadata['topic_type_hash'] == type_hash(
+            f'{cls.__module__.split(".")[0]}/msg/{cls.__name__}')
+        got = by_topic[topic]
+        assert len(got) >= 5, f'only {len(got)} messages on {topic}'
+        indices = []
+        for message in got:
+            decoded = deserialize_message(message.data, cls)
+            i = index(decoded)
+            expected = make(i)
+            # Same message as serialize_message gives: same decoded fields and length
+            # (rclpy's CDR leaves padding bytes uninitialised, so bytes may differ there).
+            assert decoded == expected
+            assert len(message.data) == len(serialize_message(expected))
+            assert message.publish_time <= message.log_time
+            indices.append(i)
+        assert indices == sorted(indices) and len(set(indices)) == len(indices)
+        log_times = [m.log_time for m in got]
+        assert log_times == sorted(log_times)
+
+    # And the two independent readers decode the file.
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', DeprecationWarning)
+        from mcap_ros2.reader import read_ros2_messages
+    assert len(list(read_ros2_messages(str(output)))) == len(records)
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([output]) as bag:
+        assert bag.message_count == len(records)
+        for connection, _, raw in bag.messages():
+            bag.deserialize(raw, connection.msgtype)
+
+
+def test_recorder_node_on_one_executor(rclpy_context: Context, tmp_path: Path) -> None:
+    """The node is importable and shares an executor with a talker; destroy finalises."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import String
+
+    from tether_msgs_bridge.recorder_node import RecorderNode
+
+    topic = f'/rec_inproc_{uuid.uuid4().hex[:8]}'
+    output = tmp_path / 'inproc.mcap'
+    talker = Node('inproc_talker', context=rclpy_context)
+    publisher = talker.create_publisher(String, topic, 10)
+    recorder = RecorderNode(context=rclpy_context, parameter_overrides=[
+        Parameter('output', value=str(output)), Parameter('topic_regex', value=f'{topic}$'),
+        Parameter('discovery_period_s', value=0.05)])
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(talker)
+    executor.add_node(recorder)
+    try:
+        deadline = time.monotonic() + STARTUP_TIMEOUT_S
+        i = 0
+        while recorder.message_count < 5 and time.monotonic() < deadline:
+            publisher.publish(String(data=f'hello {i}'))
+            i += 1
+            executor.spin_once(timeout_sec=0.02)
+        assert recorder.recorded_topics == {topic: 'std_msgs/msg/String'}
+        assert recorder.wants(topic) and not recorder.wants(topic + '_x')
+    finally:
+        executor.shutdown()
+        recorder.destroy_node()
+        talker.destroy_node()
+    with output.open('rb') as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert summary.statistics.message_count >= 5
+
+
+def test_subscription_qos_adapts_to_the_offers() -> None:
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from tether_msgs_bridge.recorder_node import subscription_qos
+
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    plain = QoSProfile(depth=10)
+    lossy = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+    q = subscription_qos([latched])
+    assert (q.reliability, q.durability) == (ReliabilityPolicy.RELIABLE,
+                                             DurabilityPolicy.TRANSIENT_LOCAL)
+    q = subscription_qos([latched, plain])  # mixed: volatile connects to both
+    assert q.durability == DurabilityPolicy.VOLATILE
+    q = subscription_qos([plain, lossy])  # mixed: best effort connects to both
+    assert q.reliability == ReliabilityPolicy.BEST_EFFORT
+
+
+def test_tether_record_refuses_without_topics_or_over_an_existing_file(
+        tmp_path: Path) -> None:
+    exe = shutil.which('tether-record', path=str(Path(sys.executable).parent))
+    assert exe
+    existing = tmp_path / 'old.mcap'
+    existing.write_bytes(b'keep me')
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='OFF')
+    proc = subprocess.run([exe, '-o', str(tmp_path / 'x.mcap')], capture_output=True,
+                          text=True, timeout=STARTUP_TIMEOUT_S, env=env)
+    assert proc.returncode == 2 and 'nothing to record' in proc.stderr
+    proc = subprocess.run([exe, '-o', str(existing), '--regex', '.*'], capture_output=True,
+                          text=True, timeout=STARTUP_TIMEOUT_S, env=env)
+    assert proc.returncode == 2 and 'exists' in proc.stderr
+    assert existing.read_bytes() == b'keep me'
+    assert not (tmp_path / 'x.mcap').exists()
