@@ -44,10 +44,15 @@ ACTIONS = ('add', 'cancel', 'cancel_all')
 TIME_REFERENCES = ('absolute', 'relative')
 
 
-def COMMAND_QOS():  # noqa: ANN201, N802 - rclpy QoSProfile, built lazily (no rclpy import)
-    """QoS of the command topic: reliable, volatile, depth 10."""
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+def COMMAND_QOS(latched: bool = True):  # noqa: ANN201, N802 - rclpy QoSProfile, built lazily
+    """QoS of the command topic: reliable, depth 10. Publishers are transient-local, so a
+    recorder that matches a moment late still receives the command; the wind node
+    subscribes volatile (``latched=False``) so a restarted wind node never replays old
+    commands."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                  else DurabilityPolicy.VOLATILE))
 
 
 def STATUS_QOS():  # noqa: ANN201, N802

@@ -230,6 +230,26 @@ class RecorderNode(Node):
         if not self._writer.closed:
             self._writer.flush()
 
+    def record_now(self, topic: str, msg_type: str, qos: QoSProfile) -> None:
+        """Subscribe to ``topic`` now, before any publisher exists, with ``qos`` (for
+        short-lived publishers such as command-line tools, which discovery could miss)."""
+        topic = self.resolve_topic_name(topic)
+        if topic in self._recording_subs:
+            return
+        msg_class = _message_class(msg_type)
+        self._writer.add_topic(topic, msg_type, [QosProfile.from_rclpy(qos)])
+        self._recording_subs[topic] = self.create_subscription(
+            msg_class, topic, functools.partial(self._on_message, topic), qos, raw=True)
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """Store an MCAP metadata record (e.g. the scenario a run used)."""
+        self._writer.add_metadata(name, data)
+
+    def add_attachment(self, name: str, data: bytes,
+                       media_type: str = 'application/octet-stream') -> None:
+        """Store an MCAP attachment (e.g. the scenario file)."""
+        self._writer.add_attachment(name, data, media_type)
+
     def close(self) -> None:
         """Finalise the file (summary and indexes). Idempotent."""
         if self._writer.closed:

@@ -1,6 +1,9 @@
 """``tether-sim``: run scenarios and static solves from the command line.
 
     tether-sim run SCENARIO [--set KEY=VALUE ...] [--duration S] [--out DIR]
+                   [--record FILE.mcap] [--rerun spawn|connect|FILE.rrd]
+    tether-sim replay RUN.mcap [--save OUT.rrd | --connect]
+    tether-sim mcap recover SRC.mcap DST.mcap
     tether-sim static SCENARIO [--set KEY=VALUE ...]
     tether-sim scenarios
     tether-sim live [SCENARIO] [--rtf R] [--duration S]   (ROS 2 nodes in one process)
@@ -40,6 +43,11 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument('--out', type=Path, default=None, metavar='DIR',
                      help='output directory (default: out/<scenario name>)')
     run.add_argument('--quiet', action='store_true', help='no progress lines')
+    run.add_argument('--record', type=Path, default=None, metavar='FILE.mcap',
+                     help="record the run's ROS 2 topics to an MCAP file (rosbag2 layout)")
+    run.add_argument('--rerun', default=None, metavar='spawn|connect|FILE.rrd',
+                     help='stream to rerun: spawn a viewer (127.0.0.1), connect to a running '
+                     'one, or save an .rrd file')
 
     st = sub.add_parser('static', help='print the static equilibrium as JSON')
     common(st)
@@ -47,6 +55,18 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser('scenarios', help='list the bundled scenarios')
     sub.add_parser('live', help='run the simulator and wind nodes in one process (ROS 2); '
                    'see tether-sim live --help', add_help=False)
+    rp = sub.add_parser('replay', help='turn a recorded MCAP run into the rerun view')
+    rp.add_argument('mcap', type=Path, help='a recording (also one recovered after a crash)')
+    g = rp.add_mutually_exclusive_group()
+    g.add_argument('--save', type=Path, default=None, metavar='OUT.rrd', help='write an .rrd')
+    g.add_argument('--connect', action='store_true', help='send to a running viewer')
+    mc = sub.add_parser('mcap', help='MCAP tools')
+    msub = mc.add_subparsers(dest='mcap_cmd', required=True)
+    rc = msub.add_parser('recover', help='copy everything readable from an unfinished or '
+                         'damaged MCAP (e.g. after SIGKILL) into a new, finalised file')
+    rc.add_argument('src', type=Path)
+    rc.add_argument('dst', type=Path)
+    rc.add_argument('--force', action='store_true', help='overwrite DST')
     return ap
 
 
@@ -61,6 +81,23 @@ def main(argv: list[str] | None = None) -> int:
         if args.cmd == 'scenarios':
             for pth in sorted(scenarios_dir().glob('*.yaml')):
                 print(pth.stem)
+            return 0
+        if args.cmd == 'mcap':
+            from tether_msgs_bridge.mcap_recover import main as recover_main
+
+            return recover_main([str(args.src), str(args.dst), *(['--force'] if args.force
+                                                                else [])])
+        if args.cmd == 'replay':
+            from .replay import ReplayError, replay
+
+            try:
+                target = str(args.save) if args.save else ('connect' if args.connect
+                                                            else 'spawn')
+                rep = replay(args.mcap, target)
+            except ReplayError as e:
+                print(f'tether-sim replay: {e}', file=sys.stderr)
+                return 2
+            print(json.dumps(rep, indent=2))
             return 0
         sc = load(args.scenario, args.overrides)
         if args.cmd == 'static':
@@ -77,7 +114,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f'tether-sim {__version__}: {sc.name}, N = {sc.system.tether.n_segments}, '
                   f'dt = {sc.solver.dt_s} s, {args.duration or sc.duration_s} s -> {out}/',
                   file=sys.stderr)
-        summary = run_batch(sc, out, args.duration, None if args.quiet else sys.stderr)
+        from .simulation import Interrupted
+
+        try:
+            summary = run_batch(sc, out, args.duration, None if args.quiet else sys.stderr,
+                                record=args.record, rerun=args.rerun)
+        except Interrupted as e:
+            print(f'tether-sim: {e}; outputs in {out}/ finalised', file=sys.stderr)
+            return 130
         print(json.dumps(summary, indent=2))
         return 0
     except ScenarioError as e:

@@ -1,6 +1,7 @@
 """Quick start: the simulator and the wind node in one process, on one executor.
 
     tether-sim live [SCENARIO] [--rtf 1.0] [--duration S] [--set KEY=VALUE ...]
+                    [--record FILE.mcap] [--rerun spawn|connect|FILE.rrd]
     ros2 run tether_sim live [same arguments] [--ros-args ...]
 
 Both nodes load their parameter files from ``config/ros/`` (sim_node.yaml, wind_node.yaml);
@@ -30,6 +31,14 @@ def parser() -> argparse.ArgumentParser:
                     help="stop after S simulated seconds (default: the scenario's duration)")
     ap.add_argument('--set', dest='overrides', action='append', default=[],
                     metavar='KEY=VALUE', help='scenario override (as tether-sim run --set)')
+    ap.add_argument('--record', default=None, metavar='FILE.mcap',
+                    help='record every topic (wind, gust commands and answers included) to '
+                    'an MCAP file; SIGINT/SIGTERM finalise it')
+    ap.add_argument('--rerun', default=None, metavar='spawn|connect|FILE.rrd',
+                    help='live rerun view: spawn a viewer (127.0.0.1), connect to a running '
+                    'one, or save an .rrd')
+    ap.add_argument('--rerun-rate', type=float, default=10.0, metavar='HZ',
+                    help='rerun frames per wall second (default 10)')
     ap.add_argument('--quiet', action='store_true', help='no progress lines')
     return ap
 
@@ -49,6 +58,15 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None,
     except ScenarioError as e:
         print(f'tether-sim live: scenario error: {e}', file=sys.stderr)
         return 2
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        # rclpy installs no signal handlers for a context of our own: make SIGTERM stop the
+        # loop like Ctrl-C, so the nodes are destroyed and a recording is finalised
+        def _term(signum: int, frame: Any) -> None:
+            raise KeyboardInterrupt
+        signal.signal(signal.SIGTERM, _term)
     cfg = config_dir() / 'ros'
     rargs = ['tether-sim-live', '--ros-args', '--params-file', str(cfg / 'sim_node.yaml'),
              '--params-file', str(cfg / 'wind_node.yaml'), *(ros_args or [])]
@@ -59,9 +77,13 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None,
     if args.rtf is not None:
         sim_params.append(Parameter('real_time_factor', value=float(args.rtf)))
     nodes: list[Any] = []
+    view: Any = None
     executor = SingleThreadedExecutor(context=context)
     duration = sc.duration_s if args.duration is None else args.duration
     try:
+        if args.record:  # first: it must be listening before anyone can send a command
+            from .recording import live_recorder
+            nodes.append(live_recorder(context, args.record, sc))
         sim = SimulatorNode(context=context, parameter_overrides=sim_params)
         nodes.append(sim)
         wind = WindNode(context=context,
@@ -69,15 +91,23 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None,
         nodes.append(wind)
         for n in nodes:
             executor.add_node(n)
+        if args.rerun:
+            from .viz import open_view, viz_frame
+            view = open_view(sim.sim, args.rerun)
         if on_ready is not None:
             on_ready(sim, wind, executor)
         last = time.monotonic()
+        next_view = last
         while context.ok() and sim.sim.t < duration - 1e-9:
-            executor.spin_once(timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.01)
             if sim.failure is not None:
                 print(f'tether-sim live: {sim.failure}', file=sys.stderr)
                 return 3
             now = time.monotonic()
+            if view is not None and now >= next_view:
+                next_view = now + 1.0 / max(0.1, args.rerun_rate)
+                table = sim.wind.table.levels if sim.wind.fresh and sim.wind.table else None
+                view.log(viz_frame(sim.sim, wind=table, real_time_factor=sim.achieved_rtf))
             if not args.quiet and now - last > 5.0:
                 last = now
                 sn = sim.sim.system
@@ -90,7 +120,9 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None,
     finally:
         for n in nodes:
             executor.remove_node(n)
-            n.destroy_node()
+            n.destroy_node()  # the recorder finalises its file here
+        if view is not None:
+            view.close()
         executor.shutdown()
         rclpy.try_shutdown(context=context)
     return 0

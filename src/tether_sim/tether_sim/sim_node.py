@@ -11,6 +11,7 @@ topic                          type                                 QoS
 /balloon/pose                  geometry_msgs/PoseStamped (world)    sensor data
 /balloon/twist                 geometry_msgs/TwistStamped (world)   sensor data
 /balloon/imu                   sensor_msgs/Imu (balloon)            sensor data
+/balloon/paper_axes            std_msgs/Float64MultiArray [5]       sensor data
 /tether/cable                  sensor_msgs/PointCloud2 (world)      sensor data
 /tether/markers                visualization_msgs/MarkerArray       reliable, depth 1
 /tether/bushing_wrench         std_msgs/Float64MultiArray [N][6]    sensor data
@@ -24,11 +25,15 @@ topic                          type                                 QoS
 
 It subscribes to ``/wind/profile`` (std_msgs/Float64MultiArray [level][z, u, v, w],
 reliable + transient-local) and serves ``~/pause``, ``~/resume``, ``~/reset``
-(std_srvs/Trigger). Array layouts: :mod:`tether_msgs_bridge.messages`.
+(std_srvs/Trigger). Array layouts: :mod:`tether_msgs_bridge.messages`;
+``/balloon/paper_axes`` is [x_disp_m, y_disp_m, pitch_deg, yaw_deg, roll_deg] in the
+paper's terms (displacements from the calm-air equilibrium, Y = descent; pitch nose-up).
+Topic table in code: :data:`tether_sim.telemetry.TOPICS`.
 """
 
 from __future__ import annotations
 
+import importlib
 import math
 import sys
 import time
@@ -40,27 +45,17 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParam
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import (
-    DurabilityPolicy,
-    QoSProfile,
-    ReliabilityPolicy,
-    qos_profile_sensor_data,
-)
 from std_srvs.srv import Trigger
 
 from tether_msgs_bridge import messages as M
 
 from .physics.errors import SimulationError
-from .physics.rotations import quat_to_matrix_np
 from .physics.wind import TabulatedWind, WindField
 from .scenario import ScenarioError, load
 from .simulation import Simulation, build_wind
+from .telemetry import LATCHED, RELIABLE, TOPICS, state_messages
 
 OK, WARN, ERROR = 0, 1, 2
-RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-SENSOR = qos_profile_sensor_data
 
 
 class TopicWind:
@@ -155,25 +150,14 @@ class SimulatorNode(Node):
             f'({time.perf_counter() - t0:.2f} s); real_time_factor {self.rtf:g}')
         self.dt = sc.solver.dt_s
 
-        self.pub_clock = self.create_publisher(M.Clock, '/clock', RELIABLE)
-        from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
-        from sensor_msgs.msg import Imu, PointCloud2
         from std_msgs.msg import Float64MultiArray
-        self.pub_pose = self.create_publisher(PoseStamped, '/balloon/pose', SENSOR)
-        self.pub_twist = self.create_publisher(TwistStamped, '/balloon/twist', SENSOR)
-        self.pub_imu = self.create_publisher(Imu, '/balloon/imu', SENSOR)
-        self.pub_cloud = self.create_publisher(PointCloud2, '/tether/cable', SENSOR)
-        self.pub_markers = self.create_publisher(M.MarkerArray, '/tether/markers',
-                                                 QoSProfile(depth=1))
-        self.pub_wrench = self.create_publisher(Float64MultiArray, '/tether/bushing_wrench',
-                                                SENSOR)
-        self.pub_tension = self.create_publisher(Float64MultiArray, '/tether/axial_tension',
-                                                 SENSOR)
-        self.pub_bridle = self.create_publisher(Float64MultiArray, '/bridle/tension', SENSOR)
-        self.pub_anchor = self.create_publisher(WrenchStamped, '/tether/anchor_wrench', SENSOR)
-        self.pub_bwrench = self.create_publisher(WrenchStamped, '/tether/balloon_wrench',
-                                                 SENSOR)
-        self.pub_diag = self.create_publisher(M.DiagnosticArray, '/diagnostics', RELIABLE)
+        self.pubs: dict[str, Any] = {}
+        for topic in TOPICS.values():
+            pkg, _, typ = topic.type.split('/')
+            cls = getattr(importlib.import_module(f'{pkg}.msg'), typ)
+            self.pubs[topic.name] = self.create_publisher(cls, topic.name, topic.qos)
+        self.pub_clock = self.pubs['/clock']
+        self.pub_diag = self.pubs['/diagnostics']
         self.pub_tf = None
         if M.tf_message(0.0, 'a', 'b', (0, 0, 0), (1, 0, 0, 0)) is not None:
             from tf2_msgs.msg import TFMessage
@@ -333,55 +317,23 @@ class SimulatorNode(Node):
 
     # ------------------------------------------------------------------ publishing
     def _publish_state(self, force: bool = False) -> None:
-        sim, system = self.sim, self.sim.system
+        sim = self.sim
         sn = sim.snapshot()
-        t, w = sn.t, self.world
-        st = sim.state
-        pts = system.cable_points(st)
-        top = (np.linalg.norm(sn.balloon_tether_force) if sn.balloon_tether_force is not None
-               else float(np.linalg.norm(system.params.environment.tip_load_n)))
-        tension = np.append(sn.axial_tension, top)
-        self.max_tension_seen = max(self.max_tension_seen, float(tension.max()))
-        self.pub_cloud.publish(M.cable_cloud(t, w, pts, tension))
-        self.pub_wrench.publish(M.float64_array(np.hstack([sn.joint_force, sn.joint_torque]),
-                                                ('joint', M.WRENCH_FIELDS)))
-        self.pub_tension.publish(M.float64_array(sn.axial_tension, ('joint',)))
-        self.pub_anchor.publish(M.wrench_stamped(t, w, sn.anchor_force))
-        if sn.balloon_position is not None:
-            assert sn.balloon_quaternion is not None and sn.balloon_velocity is not None
-            assert sn.balloon_angular_velocity is not None
-            assert sn.balloon_acceleration is not None and sn.balloon_tether_force is not None
-            q = sn.balloon_quaternion
-            R = quat_to_matrix_np(q)
-            self.pub_pose.publish(M.pose_stamped(t, w, sn.balloon_position, q))
-            self.pub_twist.publish(M.twist_stamped(t, w, sn.balloon_velocity,
-                                                   R @ sn.balloon_angular_velocity))
-            g = system.params.environment.gravity_m_s2
-            spec = R.T @ (sn.balloon_acceleration + np.array([0.0, 0.0, g]))
-            self.pub_imu.publish(M.imu(t, self.balloon_frame, q, sn.balloon_angular_velocity,
-                                       spec))
-            self.pub_bridle.publish(M.float64_array(sn.bridle_tension, ('line',)))
-            lines = system.bridle_lines(st)
-            torque = np.cross(lines[:, 1] - sn.balloon_position,
-                              -(sn.bridle_tension[:, None] * _unit(lines[:, 1] - lines[:, 0])))
-            self.pub_bwrench.publish(M.wrench_stamped(t, w, sn.balloon_tether_force,
-                                                      torque.sum(axis=0)))
-            if self.pub_tf is not None:
-                self.pub_tf.publish(M.tf_message(t, w, self.balloon_frame, sn.balloon_position,
-                                                 q))
         now = time.monotonic()
-        if force or now >= self._next_marker:
-            bp = self.scenario.system.balloon
-            size = (33.29, 10.16, 10.16)
-            if bp is not None:
-                from .physics.balloon import spheroid_semi_axes
-                a, b = spheroid_semi_axes(bp)
-                size = (2 * a, 2 * b, 2 * b)
-            self.pub_markers.publish(M.markers(
-                t, w, pts, tension, self.tension_limit,
-                system.bridle_lines(st) if system.has_balloon else None,
-                sn.balloon_position, sn.balloon_quaternion, size))
+        with_markers = force or now >= self._next_marker
+        msgs = state_messages(sim, sn, self.world, self.balloon_frame, self.tension_limit,
+                              markers=with_markers)
+        for topic, msg in msgs:
+            if topic != '/clock':
+                self.pubs[topic].publish(msg)
+        if with_markers:
             self._next_marker = max(self._next_marker + self._marker_period, now)
+        top = float(np.linalg.norm(sn.balloon_tether_force)) if sn.balloon_tether_force \
+            is not None else 0.0
+        self.max_tension_seen = max(self.max_tension_seen, float(sn.axial_tension.max()), top)
+        if self.pub_tf is not None and sn.balloon_position is not None:
+            self.pub_tf.publish(M.tf_message(sn.t, self.world, self.balloon_frame,
+                                             sn.balloon_position, sn.balloon_quaternion))
         self.published += 1
 
     def _publish_diagnostics(self, now: float) -> None:
@@ -430,10 +382,6 @@ class SimulatorNode(Node):
              {'max_tension_n': t_max, 'limit_n': limit,
               'max_tension_seen_n': self.max_tension_seen}),
         ]))
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
 def main(args: list[str] | None = None) -> int:

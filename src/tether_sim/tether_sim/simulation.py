@@ -207,21 +207,45 @@ def _csv_row(sim: Simulation, sn: Snapshot, ref: np.ndarray | None, iters: int) 
     return [f'{v:.6g}' if isinstance(v, float | np.floating) else v for v in row]
 
 
+class Interrupted(Exception):
+    """SIGINT/SIGTERM stopped a batch run; its outputs were finalised."""
+
+
 def run_batch(sc: Scenario, out_dir: Path, duration_s: float | None = None,
               progress: TextIO | None = sys.stderr,
-              on_step: Callable[[Simulation], None] | None = None) -> dict[str, Any]:
+              on_step: Callable[[Simulation], None] | None = None,
+              record: Path | None = None, rerun: str | None = None) -> dict[str, Any]:
     """Run ``sc`` for ``duration_s`` (default: the scenario's) and write the outputs.
 
     Writes ``out_dir/summary.json``, ``out_dir/timeseries.csv`` and ``out_dir/scenario.json``
-    (the exact validated scenario). Returns the summary. On a :class:`SimulationError`
-    the outputs so far are still written, with ``"error"`` in the summary, then it re-raises.
+    (the exact validated scenario); with ``record`` also an MCAP file of the run's topics
+    (:mod:`tether_sim.recording`), with ``rerun`` ('spawn', 'connect' or an ``.rrd`` path)
+    a rerun view; both every ``solver.output_every`` steps. Returns the summary. On a
+    :class:`SimulationError`, SIGINT or SIGTERM the outputs so far are still written and
+    finalised (``"error"`` in the summary), then it raises (:class:`Interrupted` for a
+    signal).
     """
+    import signal
+    import threading
+
     out_dir.mkdir(parents=True, exist_ok=True)
     dur = sc.duration_s if duration_s is None else duration_s
     (out_dir / 'scenario.json').write_text(json.dumps(to_dict(sc), indent=2))
     t_wall0 = time.perf_counter()
     sim = Simulation(sc)
     t_init = time.perf_counter() - t_wall0
+    recorder = view = None
+    if record is not None:
+        from .recording import RunRecorder
+        recorder = RunRecorder(record, sim)
+    if rerun is not None:
+        from .viz import open_view, viz_frame
+        view = open_view(sim, rerun)
+    old_term = None
+    if threading.current_thread() is threading.main_thread():
+        def _term(signum: int, frame: Any) -> None:
+            raise KeyboardInterrupt
+        old_term = signal.signal(signal.SIGTERM, _term)
     n_steps = int(round(dur / sc.solver.dt_s))
     ref = sim.reference.r[sim.system.n_seg] if sim.system.has_balloon else None
     stats = RunStats()
@@ -235,6 +259,11 @@ def run_batch(sc: Scenario, out_dir: Path, duration_s: float | None = None,
         sn = sim.snapshot()
         stats.add(sn, ref, limit)
         wr.writerow(_csv_row(sim, sn, ref, 0))
+        if recorder is not None:
+            recorder.record(sim, sn)
+        if view is not None:
+            view.log(viz_frame(sim, sn))
+        interrupted = False
         try:
             for k in range(1, n_steps + 1):
                 info = sim.integrator.step()
@@ -244,6 +273,11 @@ def run_batch(sc: Scenario, out_dir: Path, duration_s: float | None = None,
                     on_step(sim)
                 if k % sc.solver.output_every == 0 or k == n_steps:
                     wr.writerow(_csv_row(sim, sn, ref, info.newton_iters))
+                    rtf = sim.t / max(1e-9, time.perf_counter() - t_loop0)
+                    if recorder is not None:
+                        recorder.record(sim, sn, rtf)
+                    if view is not None:
+                        view.log(viz_frame(sim, sn, real_time_factor=rtf))
                 now = time.perf_counter()
                 if progress is not None and now - last_report > 5.0:
                     last_report = now
@@ -253,9 +287,26 @@ def run_batch(sc: Scenario, out_dir: Path, duration_s: float | None = None,
                     progress.flush()
         except SimulationError as e:
             error = str(e)
+        except KeyboardInterrupt:
+            interrupted = True
+            error = f'interrupted at t = {sim.t:.3f} s'
+        finally:
+            if old_term is not None:
+                signal.signal(signal.SIGTERM, old_term)
+            if recorder is not None:
+                recorder.close()
+            if view is not None:
+                view.close()
     wall = time.perf_counter() - t_loop0
     summary = _summary(sc, sim, stats, dur, wall, t_init, error)
+    if recorder is not None:
+        summary['recording'] = {
+            'file': str(record), 'records': recorder.records,
+            'cost_per_record_ms': 1e3 * recorder.cost_s / max(1, recorder.records),
+            'cost_fraction_of_wall': recorder.cost_s / wall if wall > 0 else None}
     (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2))
+    if interrupted:
+        raise Interrupted(error)
     if error is not None:
         raise SimulationError(sim.t, 'batch run', error)
     return summary

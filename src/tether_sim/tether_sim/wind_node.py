@@ -99,7 +99,7 @@ class WindNode(Node):
         self.pub = self.create_publisher(Float64MultiArray, gp('profile_topic').value, LATCHED)
         self.pub_status = self.create_publisher(String, G.STATUS_TOPIC, G.STATUS_QOS())
         self.sub = self.create_subscription(String, G.COMMAND_TOPIC, self._on_command,
-                                            G.COMMAND_QOS())
+                                            G.COMMAND_QOS(latched=False))
         self.timer = self.create_timer(1.0 / gp('publish_rate_hz').value, self.publish_profile)
         self.get_logger().info(f'wind node: {desc}, {len(self.z_levels)} levels up to '
                                f'{self.z_levels[-1]:g} m, {len(self.gusts)} gust(s)')

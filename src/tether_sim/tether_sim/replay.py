@@ -1,0 +1,178 @@
+"""``tether-sim replay RUN.mcap``: a recorded run -> the same rerun view as a live run.
+
+Messages are decoded with the schemas stored in the file itself (``mcap_ros2``), not with
+the installed message packages, so recordings from any machine replay. Every
+``/tether/cable`` message makes one frame, combined with the latest balloon pose, paper
+axes, wind profile, wrenches and real-time factor before it. The bridle is drawn from the
+scenario attachment (``scenario.json``) when the file has one. Files recovered after a
+crash (``tether-sim mcap recover``) replay the same way.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tether_msgs_bridge.rerun_view import RerunView, VizFrame
+
+
+class ReplayError(RuntimeError):
+    """The file cannot be replayed (says why)."""
+
+
+def _cloud(msg: Any) -> tuple[np.ndarray, np.ndarray]:
+    names = [f.name for f in msg.fields]
+    if names[:4] != ['x', 'y', 'z', 'tension'] or msg.point_step != 16:
+        raise ReplayError(f'/tether/cable has fields {names}, expected x, y, z, tension')
+    a = np.frombuffer(bytes(msg.data), dtype='<f4').reshape(-1, 4)
+    return a[:, :3].astype(float), a[:, 3].astype(float)
+
+
+def _array(msg: Any) -> np.ndarray:
+    shape = tuple(d.size for d in msg.layout.dim)
+    data = np.asarray(msg.data, dtype=float)[msg.layout.data_offset:]
+    return data.reshape(shape) if shape else data
+
+
+def _vec(v: Any) -> np.ndarray:
+    return np.array([v.x, v.y, v.z], dtype=float)
+
+
+def _scenario_attachment(path: Path) -> dict[str, Any] | None:
+    from mcap.reader import make_reader
+
+    try:
+        with path.open('rb') as fh:
+            for att in make_reader(fh).iter_attachments():
+                if att.name == 'scenario.json':
+                    return json.loads(att.data)
+    except Exception:  # noqa: BLE001 - no summary or no attachment: replay without it
+        return None
+    return None
+
+
+def _attachment_points(scen: dict[str, Any] | None) -> tuple[np.ndarray | None, dict[str, Any]]:
+    """Bridle attachment points (body frame) and RerunView options from a scenario."""
+    if not scen:
+        return None, {}
+    from .scenario import from_dict
+
+    try:
+        sc = from_dict(scen)
+    except Exception:  # noqa: BLE001 - a scenario from another version: draw without it
+        return None, {}
+    kw: dict[str, Any] = {'tension_limit_n': sc.system.tether.tensile_limit_n,
+                          'scene_size_m': sc.system.tether.length_m}
+    if sc.system.bridle is None or sc.system.balloon is None:
+        return None, kw
+    from .physics.bridle import attachment_points
+
+    kw.update(balloon_length_m=sc.system.balloon.length_m,
+              balloon_volume_m3=sc.system.balloon.volume_m3)
+    return attachment_points(sc.system.bridle), kw
+
+
+def _quat_matrix(q: np.ndarray) -> np.ndarray:
+    from .physics.rotations import quat_to_matrix_np
+
+    return quat_to_matrix_np(q)
+
+
+def replay(path: str | Path, target: str = 'spawn') -> dict[str, Any]:
+    """Replay ``path`` into a rerun view; ``target`` as :func:`tether_sim.viz.open_view`.
+
+    Returns a small report: frames, time span, topics seen.
+    """
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    path = Path(path)
+    if not path.is_file():
+        raise ReplayError(f'{path}: no such file')
+    att, kw = _attachment_points(_scenario_attachment(path))
+    if target in ('spawn', 'connect'):
+        view = RerunView('tether_sim_replay', mode=target, **kw)  # type: ignore[arg-type]
+    else:
+        view = RerunView('tether_sim_replay', mode='save', path=target, **kw)
+    view.log_static()
+    latest: dict[str, Any] = {}
+    seen: dict[str, int] = {}
+    frames = 0
+    t_first = t_last = math.nan
+    fh = path.open('rb')
+    try:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        for _schema, channel, _message, msg in reader.iter_decoded_messages(log_time_order=True):
+            topic = channel.topic
+            seen[topic] = seen.get(topic, 0) + 1
+            latest[topic] = msg
+            if topic != '/tether/cable':
+                continue
+            pts, ten = _cloud(msg)
+            st = msg.header.stamp
+            t = st.sec + st.nanosec * 1e-9
+            frame = _frame(t, pts, ten, latest, att)
+            view.log(frame)
+            frames += 1
+            t_first = t if frames == 1 else t_first
+            t_last = t
+    except ReplayError:
+        raise
+    except Exception as e:  # noqa: BLE001 - the mcap readers raise many kinds
+        raise ReplayError(f'{path}: cannot read it ({type(e).__name__}: {e}); if the '
+                          'recording was killed, run `tether-sim mcap recover` first') from None
+    finally:
+        fh.close()
+        view.close()
+    if frames == 0:
+        raise ReplayError(f'{path}: no /tether/cable messages, nothing to draw '
+                          f'(topics: {sorted(seen)})')
+    return {'file': str(path), 'target': view.url, 'frames': frames, 't_start_s': t_first,
+            't_end_s': t_last, 'topics': seen}
+
+
+def _frame(t: float, pts: np.ndarray, ten: np.ndarray, latest: dict[str, Any],
+           att: np.ndarray | None) -> VizFrame:
+    kw: dict[str, Any] = {}
+    pose = latest.get('/balloon/pose')
+    if pose is not None:
+        p, o = pose.pose.position, pose.pose.orientation
+        pos = np.array([p.x, p.y, p.z])
+        q = np.array([o.w, o.x, o.y, o.z])
+        kw.update(balloon_position=pos, balloon_quaternion=q)
+        if att is not None:
+            world = pos + att @ _quat_matrix(q).T
+            kw['bridle_lines'] = np.stack([np.repeat(pts[-1:], len(att), axis=0), world],
+                                          axis=1)
+    axes = latest.get('/balloon/paper_axes')
+    if axes is not None:
+        a = _array(axes)
+        if a.shape == (5,):
+            kw.update(x_disp_m=a[0], y_disp_m=a[1], pitch_deg=a[2], yaw_deg=a[3], roll_deg=a[4])
+    wind = latest.get('/wind/profile')
+    if wind is not None:
+        w = _array(wind)
+        if w.ndim == 2 and w.shape[1] == 4:
+            kw['wind_levels'] = w
+    aw = latest.get('/tether/anchor_wrench')
+    if aw is not None:
+        f = _vec(aw.wrench.force)
+        kw.update(anchor_force=f, anchor_tension_n=float(np.linalg.norm(f)))
+    bw = latest.get('/tether/balloon_wrench')
+    if bw is not None:
+        kw['balloon_force'] = _vec(bw.wrench.force)
+    diag = latest.get('/diagnostics')
+    if diag is not None:
+        for s in diag.status:
+            for kv in s.values:
+                if kv.key == 'achieved_real_time_factor':
+                    try:
+                        kw['real_time_factor'] = float(kv.value)
+                    except ValueError:
+                        pass
+    return VizFrame(t=t, cable_points=pts, cable_tension=ten, max_tension_n=float(ten.max()),
+                    **kw)

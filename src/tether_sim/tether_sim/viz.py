@@ -1,0 +1,63 @@
+"""Simulation -> :class:`tether_msgs_bridge.rerun_view.VizFrame`, for live and batch views."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from tether_msgs_bridge.rerun_view import RerunView, VizFrame
+
+from .simulation import Simulation
+from .telemetry import cable_tension_points, paper_axes, wind_levels
+
+WIND_LEVEL_STEP_M = 25.0  # spacing of the wind arrows [m]
+
+
+def viz_frame(sim: Simulation, sn: Any | None = None, wind: np.ndarray | None = None,
+              real_time_factor: float | None = None) -> VizFrame:
+    """The view of the simulation's current instant.
+
+    ``wind``: rows [z, u, v, w] to draw (e.g. the last ``/wind/profile``); default: the
+    simulation's own wind field sampled every 25 m up to 50 m above the cable top.
+    """
+    system = sim.system
+    sn = sim.snapshot() if sn is None else sn
+    st = sim.state
+    pts = system.cable_points(st)
+    tension = cable_tension_points(sim, sn.axial_tension, sn.balloon_tether_force)
+    if wind is None:
+        top = float(max(pts[:, 2].max(), st.r[:, 2].max())) + 50.0
+        wind = wind_levels(system.wind, sn.t, top, WIND_LEVEL_STEP_M)
+    axes = paper_axes(sim, sn)
+    has_b = sn.balloon_position is not None
+    return VizFrame(
+        t=sn.t, cable_points=pts, cable_tension=tension,
+        bridle_lines=system.bridle_lines(st) if has_b else None,
+        balloon_position=sn.balloon_position, balloon_quaternion=sn.balloon_quaternion,
+        wind_levels=wind, anchor_force=sn.anchor_force, balloon_force=sn.balloon_tether_force,
+        x_disp_m=None if axes is None else float(axes[0]),
+        y_disp_m=None if axes is None else float(axes[1]),
+        pitch_deg=None if axes is None else float(axes[2]),
+        yaw_deg=None if axes is None else float(axes[3]),
+        roll_deg=None if axes is None else float(axes[4]),
+        anchor_tension_n=float(np.linalg.norm(sn.anchor_force)),
+        max_tension_n=float(tension.max()), real_time_factor=real_time_factor)
+
+
+def open_view(sim: Simulation, target: str, app_id: str = 'tether_sim') -> RerunView:
+    """A rerun view for ``sim``: ``target`` is 'spawn' (start a viewer on 127.0.0.1),
+    'connect' (an already running viewer at the default 127.0.0.1 address) or a path to
+    save an ``.rrd`` to."""
+    sc = sim.scenario
+    bp = sc.system.balloon
+    kw: dict[str, Any] = dict(tension_limit_n=sc.system.tether.tensile_limit_n,
+                              scene_size_m=sc.system.tether.length_m)
+    if bp is not None:
+        kw.update(balloon_length_m=bp.length_m, balloon_volume_m3=bp.volume_m3)
+    if target in ('spawn', 'connect'):
+        view = RerunView(app_id, mode=target, **kw)  # type: ignore[arg-type]
+    else:
+        view = RerunView(app_id, mode='save', path=target, **kw)
+    view.log_static()
+    return view

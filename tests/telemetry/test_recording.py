@@ -1,0 +1,218 @@
+"""Recording runs to MCAP, reading them back with independent readers, crash recovery and
+replay into rerun, all through the console scripts as a user runs them."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+BIN = os.path.dirname(sys.executable)
+SMALL = ['--set', 'system.tether.n_segments=40']
+
+
+def tool(name: str) -> str:
+    return os.path.join(BIN, name)
+
+
+def rosbags_messages(path: Path) -> list[tuple[str, int, Any]]:
+    from rosbags.highlevel import AnyReader
+
+    out = []
+    with AnyReader([path]) as reader:
+        for con, ts, raw in reader.messages():
+            out.append((con.topic, ts, reader.deserialize(raw, con.msgtype)))
+    return out
+
+
+def mcap_ros2_messages(path: Path) -> list[tuple[str, int, Any]]:
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    with path.open('rb') as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        return [(ch.topic, m.log_time, msg) for _, ch, m, msg in
+                reader.iter_decoded_messages(log_time_order=True)]
+
+
+def by_topic(msgs: list[tuple[str, int, Any]]) -> dict[str, list[tuple[int, Any]]]:
+    d: dict[str, list[tuple[int, Any]]] = {}
+    for topic, ts, m in msgs:
+        d.setdefault(topic, []).append((ts, m))
+    return d
+
+
+def test_batch_run_records_every_topic_readable_by_rosbags_and_mcap_ros2(tmp_path):
+    from mcap.reader import make_reader
+
+    from tether_sim import __version__
+    from tether_sim.scenario import from_dict
+    from tether_sim.telemetry import TOPICS
+
+    out, rec = tmp_path / 'c', tmp_path / 'c.mcap'
+    p = subprocess.run([tool('tether-sim'), 'run', 'case_c', *SMALL, '--duration', '3',
+                        '--out', str(out), '--record', str(rec), '--quiet'],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    a, b = by_topic(rosbags_messages(rec)), by_topic(mcap_ros2_messages(rec))
+    expected = set(TOPICS) | {'/wind/profile'}
+    assert set(a) == set(b) == expected
+    for topic in expected:
+        assert len(a[topic]) == len(b[topic]), topic
+    assert len(a['/balloon/pose']) == 31  # t = 0, 0.1, ..., 3.0 (solver.output_every = 10)
+    assert len(a['/tether/markers']) == 7 and len(a['/diagnostics']) == 4
+    # both readers decode the same values, and they are the run's: timeseries.csv
+    with (out / 'timeseries.csv').open() as fh:
+        rows = list(csv.DictReader(fh))
+    for (ta, pa), (tb, pb), row in zip(a['/balloon/pose'], b['/balloon/pose'], rows,
+                                       strict=True):
+        assert ta == tb == round(float(row['t_s']) * 1e9)
+        xyz_a = [pa.pose.position.x, pa.pose.position.y, pa.pose.position.z]
+        xyz_b = [pb.pose.position.x, pb.pose.position.y, pb.pose.position.z]
+        assert xyz_a == xyz_b
+        assert xyz_a == pytest.approx([float(row[k]) for k in ('balloon_x_m', 'balloon_y_m',
+                                                                'balloon_z_m')], rel=1e-5)
+        assert pa.header.stamp.sec * 10**9 + pa.header.stamp.nanosec == ta
+    for (_, ca), (_, cb) in zip(a['/tether/cable'], b['/tether/cable'], strict=True):
+        assert ca.width == cb.width == 41 and bytes(ca.data) == bytes(cb.data)
+    ten = [np.asarray(m.data) for _, m in a['/tether/axial_tension']]
+    assert all(t.shape == (40,) and np.all(t > 0) for t in ten)
+    # the scenario and the software version travel with the file
+    with rec.open('rb') as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics.message_count == sum(
+            len(v) for v in a.values())
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        att = {x.name: x.data for x in reader.iter_attachments()}
+        header = reader.get_header()
+    assert header.profile == 'ros2'
+    assert meta['tether_sim']['software_version'] == __version__
+    assert meta['tether_sim']['scenario'] == 'case_c'
+    scen = json.loads(att['scenario.json'])
+    assert scen == json.loads((out / 'scenario.json').read_text())
+    assert from_dict(scen).system.tether.n_segments == 40
+    rep = json.loads((out / 'summary.json').read_text())['recording']
+    assert rep['records'] == 31 and rep['cost_per_record_ms'] > 0
+
+
+def _wait_for(cond, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def test_live_run_with_a_mid_run_gust_records_commands_and_answers(tmp_path):
+    rec = tmp_path / 'live.mcap'
+    live = subprocess.Popen([tool('tether-sim'), 'live', 'case_b', *SMALL, '--duration', '600',
+                             '--record', str(rec), '--quiet'],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        gust = subprocess.run([tool('tether-gust'), '--timeout', '60', 'constant',
+                               '--amplitude', '8', '--t-on', '0.5', '--t-off', '100',
+                               '--relative', '--id', 'mid-run'],
+                              capture_output=True, text=True, timeout=120)
+        assert gust.returncode == 0, gust.stderr
+        assert json.loads(gust.stdout)['accepted']
+        time.sleep(3.0)  # let the gust arrive in the recorded wind
+    finally:
+        live.send_signal(signal.SIGTERM)  # SIGTERM must finalise the file too
+        out = live.communicate(timeout=60)[0]
+    assert live.returncode == 0, out
+    a, b = by_topic(rosbags_messages(rec)), by_topic(mcap_ros2_messages(rec))
+    assert set(a) == set(b)
+    for topic in a:
+        assert len(a[topic]) == len(b[topic]), topic
+    for topic in ('/balloon/pose', '/tether/cable', '/wind/profile', '/clock',
+                  '/wind/gust_command', '/wind/gust_status', '/diagnostics'):
+        assert topic in a, sorted(a)
+    (cmd,) = [m for _, m in a['/wind/gust_command']]
+    assert json.loads(cmd.data)['id'] == 'mid-run'
+    acks = [json.loads(m.data) for _, m in a['/wind/gust_status']]
+    assert any(x['id'] == 'mid-run' and x['accepted'] for x in acks)
+    # the recorded wind shows the gust: +8 m/s above 300 m, none below
+    prof = [np.asarray(m.data).reshape(-1, 4) for _, m in a['/wind/profile']]
+    first, last = prof[0], prof[-1]
+    base = np.interp(last[:, 0], first[:, 0], first[:, 1])  # the gust adds band-edge levels
+    hi, lo = last[:, 0] >= 300, last[:, 0] < 299
+    assert np.allclose(last[hi, 1] - base[hi], 8.0)
+    assert np.allclose(last[lo, 1], base[lo])
+
+
+def test_killed_recording_is_recovered_and_replays_into_rerun(tmp_path):
+    from rerun.chunk import RrdReader
+
+    rec, fixed, rrd = tmp_path / 'run.mcap', tmp_path / 'fixed.mcap', tmp_path / 'replay.rrd'
+    run = subprocess.Popen([tool('tether-sim'), 'run', 'case_c', *SMALL, '--duration', '300',
+                            '--out', str(tmp_path / 'out'), '--record', str(rec), '--quiet'],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        # wait for a few complete 1 MiB chunks on disk, then kill without warning
+        assert _wait_for(lambda: rec.exists() and rec.stat().st_size > 600_000, 120)
+    finally:
+        run.kill()
+        run.communicate(timeout=30)
+    assert run.returncode == -signal.SIGKILL
+    p = subprocess.run([tool('tether-sim'), 'mcap', 'recover', str(rec), str(fixed)],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    report = json.loads(p.stdout)
+    assert report['messages'] > 100 and not report['complete']
+    msgs = by_topic(mcap_ros2_messages(fixed))
+    assert len(msgs['/balloon/pose']) > 10
+    p = subprocess.run([tool('tether-sim'), 'replay', str(fixed), '--save', str(rrd)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    rep = json.loads(p.stdout)
+    assert rep['frames'] == len(msgs['/tether/cable'])
+    v = subprocess.run([tool('rerun'), 'rrd', 'verify', str(rrd)], capture_output=True,
+                       text=True, timeout=120)
+    assert v.returncode == 0, v.stdout + v.stderr
+    chunks = RrdReader(rrd).stream().to_chunks()
+    entities = {c.entity_path.lstrip('/') for c in chunks}
+    for e in ('world/tether/cable', 'world/tether/bridle', 'world/balloon', 'world/wind',
+              'plots/balloon/x_disp', 'plots/attitude/pitch', 'plots/tension/max',
+              'plots/tension/limit'):
+        assert e in entities, sorted(entities)
+    # the replayed cable is the recorded one: compare the last frame's points
+    last_cloud = msgs['/tether/cable'][-1][1]
+    pts = np.frombuffer(bytes(last_cloud.data), dtype='<f4').reshape(-1, 4)[:, :3]
+    cable = [c for c in chunks if c.entity_path.lstrip('/') == 'world/tether/cable'
+             and not c.is_static]
+    rb = cable[-1].to_record_batch()
+    col = [n for n in rb.schema.names if n.endswith('LineStrips3D:strips')][0]
+    strips = rb.column(col)[rb.num_rows - 1].as_py()
+    first_points = np.array([s[0] for s in strips])
+    assert np.allclose(first_points, pts[:-1], atol=1e-3)
+
+
+def test_interrupted_batch_recording_is_finalised(tmp_path):
+    from mcap.reader import make_reader
+
+    rec = tmp_path / 'run.mcap'
+    run = subprocess.Popen([tool('tether-sim'), 'run', 'case_c', *SMALL, '--duration', '300',
+                            '--out', str(tmp_path / 'out'), '--record', str(rec), '--quiet'],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    assert _wait_for(lambda: rec.exists() and rec.stat().st_size > 100_000, 120)
+    run.send_signal(signal.SIGINT)
+    err = run.communicate(timeout=60)[1]
+    assert run.returncode == 130, err
+    assert 'finalised' in err
+    with rec.open('rb') as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None and summary.statistics.message_count > 0
+    s = json.loads((tmp_path / 'out' / 'summary.json').read_text())
+    assert s['error'].startswith('interrupted')
