@@ -237,11 +237,12 @@ def test_bridle_and_force_arrows(saved: tuple[Path, Recording]) -> None:
                                f.bridle_lines, atol=1e-4)
     anchor = rec.at('world/forces/anchor', k)
     np.testing.assert_allclose(anchor['Arrows3D:origins'], [f.cable_points[0]], atol=1e-4)
-    # 1 m per kN.
-    np.testing.assert_allclose(anchor['Arrows3D:vectors'], [f.anchor_force / 1000.0], rtol=1e-6)
+    # 5 m per kN (the default).
+    np.testing.assert_allclose(anchor['Arrows3D:vectors'], [5 * f.anchor_force / 1000.0],
+                               rtol=1e-6)
     balloon = rec.at('world/forces/balloon', k)
     np.testing.assert_allclose(balloon['Arrows3D:origins'], [f.balloon_position], atol=1e-4)
-    np.testing.assert_allclose(balloon['Arrows3D:vectors'], [f.balloon_force / 1000.0],
+    np.testing.assert_allclose(balloon['Arrows3D:vectors'], [5 * f.balloon_force / 1000.0],
                                rtol=1e-6)
 
 

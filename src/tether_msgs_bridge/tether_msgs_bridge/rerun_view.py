@@ -37,8 +37,9 @@ Display conventions
 * Cable colour: each segment shows the larger tension of its two end points, mapped by a
   viridis colour map from ``tension_low_n`` (dark violet) to ``tension_limit_n`` (yellow);
   above the limit the segment is `OVER_LIMIT_COLOR` (pure red, which viridis never reaches).
-* Forces: arrows of ``force_scale_m_per_kn`` metres per kilonewton (default 1 m/kN: the
-  13.8 kN tensile limit draws as a 13.8 m arrow), from the anchor and from the balloon centre.
+* Forces: arrows of ``force_scale_m_per_kn`` metres per kilonewton (default 5 m/kN: the
+  13.8 kN tensile limit draws as a 69 m arrow, visible in a 600 m scene), from the anchor
+  and from the balloon centre.
 * Wind: one arrow per level of the profile, ``wind_scale_m_per_m_s`` metres per m/s (default
   5: 10 m/s draws as 50 m), starting on a vertical mast at ``wind_mast_offset_m`` (default
   +80 m) to the left (+y) of the anchor, i.e. behind the cable for the default camera (which
@@ -365,7 +366,9 @@ class RerunView:
     Parameters
     ----------
     app_id : str
-        rerun application id (the viewer keeps one blueprint per application id).
+        rerun application id. The viewer saves the layout per application id on disk
+        (``~/.local/share/rerun/blueprints``) and prefers it to this view's blueprint: after
+        a layout change, reset the layout in the viewer.
     mode : {'save', 'spawn', 'connect', 'serve'}
         Where the data goes; see the module docstring.
     path : str or Path, optional
@@ -408,7 +411,7 @@ class RerunView:
                  tension_low_n: float = 0.0,
                  balloon_length_m: float = 33.29,
                  balloon_volume_m3: float = 1800.0,
-                 force_scale_m_per_kn: float = 1.0,
+                 force_scale_m_per_kn: float = 5.0,
                  wind_scale_m_per_m_s: float = 5.0,
                  wind_mast_offset_m: float = 80.0,
                  scene_size_m: float = 600.0,
@@ -503,7 +506,7 @@ class RerunView:
         )
         return rrb.Blueprint(
             rrb.Horizontal(scene, plots, column_shares=[3, 2]),
-            rrb.TimePanel(timeline='sim_time'),
+            rrb.TimePanel(timeline='sim_time', state='collapsed'),
             collapse_panels=True,
         )
 
@@ -519,12 +522,12 @@ class RerunView:
             fill_mode=rr.components.FillMode.Solid), static=True)
         rec.log('world/balloon/axes', rr.TransformAxes3D(self.hull_semi_axes_m[0] * 1.3),
                 static=True)
-        rec.log('world/wind', rr.Arrows3D.from_fields(radii=0.6, colors=(90, 160, 230)),
+        rec.log('world/wind', rr.Arrows3D.from_fields(radii=-1.5, colors=(90, 160, 230)),
                 static=True)
         rec.log('world/forces/anchor',
-                rr.Arrows3D.from_fields(radii=0.5, colors=(255, 140, 0)), static=True)
+                rr.Arrows3D.from_fields(radii=-3.0, colors=(255, 140, 0)), static=True)
         rec.log('world/forces/balloon',
-                rr.Arrows3D.from_fields(radii=0.5, colors=(220, 40, 200)), static=True)
+                rr.Arrows3D.from_fields(radii=-3.0, colors=(220, 40, 200)), static=True)
         series = {
             'plots/balloon/x_disp': ('X downwind', (31, 119, 180)),
             'plots/balloon/y_disp': ('Y descent', (255, 127, 14)),
