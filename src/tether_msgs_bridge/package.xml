@@ -4,8 +4,8 @@
   <name>tether_msgs_bridge</name>
   <version>0.1.0</version>
   <description>
-    Edge between the tether_sim physics core and ROS 2: frame and message conversions;
-    MCAP recording and rerun streaming are planned.
+    Edge between the tether_sim physics core and ROS 2: frame and message conversions,
+    gust commands, MCAP recording (rosbag2 layout) and recovery, the rerun view.
   </description>
   <maintainer email="maintainers@tether-sim.invalid">tether-sim maintainers</maintainer>
   <license>Apache-2.0</license>

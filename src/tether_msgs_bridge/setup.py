@@ -26,7 +26,7 @@ setup(
     zip_safe=True,
     maintainer='tether-sim maintainers',
     maintainer_email='maintainers@tether-sim.invalid',
-    description='Conversions between the tether_sim physics frame and ROS 2 messages.',
+    description='ROS 2 messages, gust commands, MCAP recording and the rerun view for tether_sim.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -17,7 +17,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
 
-  <!-- Simulator node (planned) and its interfaces. -->
+  <!-- The simulator and wind nodes and their interfaces. -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -35,7 +35,8 @@ setup(
     zip_safe=True,
     maintainer='tether-sim maintainers',
     maintainer_email='maintainers@tether-sim.invalid',
-    description='Tethered balloon on a bushing-chain tether: physics core, scenarios, CLI.',
+    description='Tethered balloon on a bushing-chain tether: physics core, scenarios, CLI, '
+                'simulator and wind nodes.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

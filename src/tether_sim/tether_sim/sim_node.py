@@ -182,6 +182,7 @@ class SimulatorNode(Node):
         self._iters_window: list[int] = []
         self._cycle_cpu: list[float] = []
         wall = time.monotonic()
+        self._started = False
         self._anchor_wall = wall
         self._anchor_sim = self.sim.t
         self._rtf_wall0, self._rtf_sim0 = wall, self.sim.t
@@ -264,6 +265,9 @@ class SimulatorNode(Node):
     def _tick_impl(self) -> None:
         cpu0 = time.process_time()
         now = time.monotonic()
+        if not self._started:  # the schedule starts with the first cycle, not at start-up
+            self._started = True
+            self._reanchor()
         stepped = 0
         if not self.paused and self.failure is None:
             budget_end = now + 0.8 * self._loop_period if self.rtf > 0 else now + 0.02
