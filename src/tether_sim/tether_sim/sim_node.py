@@ -40,18 +40,18 @@ import time
 from typing import Any
 
 import numpy as np
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from tether_msgs_bridge import messages as M
 
+from .node_util import describe as _desc
+from .node_util import spin_node
 from .physics.errors import SimulationError
 from .physics.wind import TabulatedWind, WindField
-from .scenario import ScenarioError, load
+from .scenario import load
 from .simulation import Simulation, build_wind
 from .telemetry import LATCHED, RELIABLE, TOPICS, state_messages
 
@@ -88,14 +88,6 @@ class TopicWind:
             assert self.table is not None
             return self.table.velocity(points, t)
         return self.fallback.velocity(points, t)
-
-
-def _desc(text: str, lo: float | None = None, hi: float | None = None,
-          read_only: bool = False) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=text, read_only=read_only)
-    if lo is not None and hi is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
-    return d
 
 
 class SimulatorNode(Node):
@@ -389,21 +381,7 @@ class SimulatorNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimulatorNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ScenarioError as e:
-        print(f'sim_node: scenario error: {e}', file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(SimulatorNode, 'sim_node', args)
 
 
 if __name__ == '__main__':

@@ -20,9 +20,6 @@ import sys
 from typing import Any
 
 import numpy as np
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -31,6 +28,8 @@ from std_msgs.msg import Float64MultiArray, String
 from tether_msgs_bridge import gust as G
 from tether_msgs_bridge import messages as M
 
+from .node_util import describe as _desc
+from .node_util import spin_node
 from .physics.wind import Gust, GustyWind, WindField
 from .scenario import ProfileParams, ScenarioError, load, parse_gust
 from .simulation import build_gust, build_profile
@@ -38,14 +37,6 @@ from .simulation import build_gust, build_profile
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 BAND_EDGE_M = 0.01  # extra levels this far either side of a gust band edge [m]
-
-
-def _desc(text: str, lo: float | None = None, hi: float | None = None,
-          read_only: bool = False) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=text, read_only=read_only)
-    if lo is not None and hi is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
-    return d
 
 
 class WindNode(Node):
@@ -180,21 +171,7 @@ class WindNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = WindNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ScenarioError as e:
-        print(f'wind_node: {e}', file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(WindNode, 'wind_node', args)
 
 
 if __name__ == '__main__':
