@@ -380,3 +380,42 @@ def test_console_scripts_run_the_nodes_and_tether_gust_reaches_them(rclpy_contex
         outs = [p.communicate(timeout=20)[0] for p in procs]
     assert [p.returncode for p in procs] == [0, 0], outs
     assert 'Traceback' not in outs[0] + outs[1]
+
+
+def test_pause_resume_and_reset_services(rclpy_context):
+    from rclpy.node import Node
+    from std_srvs.srv import Trigger
+
+    sim = make_sim(rclpy_context)
+    client_node = Node('srv_client', context=rclpy_context)
+    ex, th = _thread_executor(rclpy_context, sim, client_node)
+
+    def call(name: str):
+        cli = client_node.create_client(Trigger, f'/tether_sim/{name}')
+        assert cli.wait_for_service(timeout_sec=TIMEOUT_S)
+        fut = cli.call_async(Trigger.Request())
+        end = time.monotonic() + TIMEOUT_S
+        while not fut.done() and time.monotonic() < end:
+            time.sleep(0.02)
+        return fut.result()
+
+    try:
+        end = time.monotonic() + TIMEOUT_S
+        while sim.sim.t < 0.5 and time.monotonic() < end:
+            time.sleep(0.05)
+        r = call('pause')
+        assert r.success and 'paused' in r.message
+        t_paused = sim.sim.t
+        time.sleep(0.5)
+        assert sim.sim.t == t_paused  # stepping stopped
+        r = call('resume')
+        assert r.success
+        time.sleep(0.5)
+        assert sim.sim.t > t_paused + 0.2  # running again, in real time
+        r = call('reset')
+        assert r.success and sim.sim.t < 0.3  # back to t = 0 (and running on)
+    finally:
+        ex.shutdown()
+        th.join(timeout=5)
+        sim.destroy_node()
+        client_node.destroy_node()

@@ -216,3 +216,29 @@ def test_interrupted_batch_recording_is_finalised(tmp_path):
     assert summary is not None and summary.statistics.message_count > 0
     s = json.loads((tmp_path / 'out' / 'summary.json').read_text())
     assert s['error'].startswith('interrupted')
+
+
+def test_reruns_own_mcap_loader_draws_the_cable_and_the_balloon(tmp_path):
+    # plain `rerun RUN.mcap` / `rerun mcap convert`: the cable is a PointCloud2 (points with
+    # a tension field) and the balloon a PoseStamped, both of which rerun's loader draws
+    import warnings
+
+    from rerun.chunk import RrdReader
+
+    rec, rrd = tmp_path / 'c.mcap', tmp_path / 'native.rrd'
+    p = subprocess.run([tool('tether-sim'), 'run', 'case_c', *SMALL, '--duration', '1',
+                        '--out', str(tmp_path / 'c'), '--record', str(rec), '--quiet'],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    c = subprocess.run([tool('rerun'), 'mcap', 'convert', str(rec), '-o', str(rrd)],
+                       capture_output=True, text=True, timeout=120)
+    assert c.returncode == 0, c.stderr
+    comps: dict[str, set[str]] = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        for chunk in RrdReader(rrd).stream().to_chunks():
+            names = chunk.to_record_batch().schema.names
+            comps.setdefault(chunk.entity_path, set()).update(names)
+    assert 'Points3D:positions' in comps['/tether/cable']
+    assert 'Points3D:tension' in comps['/tether/cable']
+    assert 'InstancePoses3D:translations' in comps['/balloon/pose']
