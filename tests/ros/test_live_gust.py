@@ -9,6 +9,7 @@ process records /balloon/pose and compares it with a batch Simulation of the sam
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -22,8 +23,8 @@ import pytest
 pytestmark = pytest.mark.ros
 REPO = Path(__file__).resolve().parents[2]
 N = ['--set', 'system.tether.n_segments=40']
-T_ON = 6.0  # gust start [sim s]; discovery + start-up take a few seconds of sim time
-T_END = 12.0  # compare up to here [sim s]
+LEAD_S = 4.0  # the gust starts this long after the first pose is seen [sim s]
+AFTER_S = 6.0  # compare this long after the gust starts [sim s]
 TOL_M = 0.05  # live vs batch balloon position [m]; measured 0.09 m with the wind at 20 Hz
 
 
@@ -56,14 +57,16 @@ def test_injected_case_c_gust_reproduces_the_batch_trajectory(rclpy_context):
         while not poses and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
         assert poses, 'no pose from the live run'
-        assert poses[-1][0] < T_ON - 1.0, 'the live run started too late to schedule the gust'
+        t_on = float(math.ceil(poses[-1][0])) + LEAD_S  # a whole second: ramps on the grid
+        t_end = t_on + AFTER_S
         inj = subprocess.run([sys.executable, str(REPO / 'examples' / 'inject_case_c_gust.py'),
-                              '--t-on', str(T_ON)], capture_output=True, text=True, timeout=60)
+                              '--t-on', str(t_on)], capture_output=True, text=True, timeout=60)
         assert inj.returncode == 0, inj.stderr
         ack = json.loads(inj.stdout)
-        assert ack['accepted'] and ack['id'] == 'case_c' and ack['t_sim'] < T_ON
+        assert ack['accepted'] and ack['id'] == 'case_c'
+        assert ack['t_sim'] < t_on, 'the gust was acknowledged after its start'
         end = time.monotonic() + 60
-        while (not poses or poses[-1][0] < T_END) and time.monotonic() < end:
+        while (not poses or poses[-1][0] < t_end) and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
     finally:
         ex.shutdown()
@@ -71,15 +74,15 @@ def test_injected_case_c_gust_reproduces_the_batch_trajectory(rclpy_context):
         live.send_signal(signal.SIGINT)
         out = live.communicate(timeout=30)[0]
     assert live.returncode == 0, out
-    assert poses[-1][0] >= T_END
+    assert poses[-1][0] >= t_end
 
     ref = Simulation(load('case_c', ['system.tether.n_segments=40',
-                                     f'wind.gusts.0.t_on_s={T_ON}',
-                                     f'wind.gusts.0.t_off_s={T_ON + 62}']))
+                                     f'wind.gusts.0.t_on_s={t_on}',
+                                     f'wind.gusts.0.t_off_s={t_on + 62}']))
     dev = []
     moved = 0.0
     for t, p in poses:
-        if t > T_END:
+        if t > t_end:
             break
         while ref.t < t - 1e-9:
             ref.step()
