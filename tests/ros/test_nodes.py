@@ -419,3 +419,31 @@ def test_pause_resume_and_reset_services(rclpy_context):
         th.join(timeout=5)
         sim.destroy_node()
         client_node.destroy_node()
+
+
+def test_as_fast_as_possible_keeps_the_wind_topic_fresh(rclpy_context):
+    # real_time_factor 0: the node steps in short cycles back to back; /clock and the wind
+    # node's profile keep pace with simulated time, so the wind never goes stale
+    from rclpy.parameter import Parameter
+
+    from tether_sim.wind_node import WindNode
+
+    sim = make_sim(rclpy_context, Parameter('real_time_factor', value=0.0))
+    wind = WindNode(context=rclpy_context, parameter_overrides=[
+        Parameter('scenario', value='case_b')])
+    sources: set[str] = set()
+    ex, th = _thread_executor(rclpy_context, sim, wind)
+    try:
+        t0, w0 = sim.sim.t, time.monotonic()
+        while time.monotonic() < w0 + 3.0:
+            time.sleep(0.01)
+            sources.add(sim.wind.source)
+        rate = (sim.sim.t - t0) / (time.monotonic() - w0)
+    finally:
+        ex.shutdown()
+        th.join(timeout=5)
+        sim.destroy_node()
+        wind.destroy_node()
+    assert rate > 2.0, rate  # faster than real time (N = 40)
+    assert 'scenario (wind topic stale)' not in sources, sources
+    assert sim.wind.source == 'topic'

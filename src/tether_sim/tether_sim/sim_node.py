@@ -40,7 +40,7 @@ import time
 from typing import Any
 
 import numpy as np
-from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_srvs.srv import Trigger
@@ -56,6 +56,7 @@ from .simulation import Simulation, build_wind
 from .telemetry import LATCHED, RELIABLE, TOPICS, state_messages
 
 OK, WARN, ERROR = 0, 1, 2
+AFAP_PERIOD_S = 0.0005  # cycle period when running as fast as possible [s]
 
 
 class TopicWind:
@@ -106,6 +107,10 @@ class SimulatorNode(Node):
         p('diagnostics_rate_hz', 1.0, _desc('diagnostics rate [Hz]', 0.1, 100.0))
         p('loop_rate_hz', 100.0, _desc('wall-clock rate of the stepping loop [Hz]', 1.0, 1000.0,
                                        read_only=True))
+        p('fast_steps_per_cycle', 10, ParameterDescriptor(
+            description='as fast as possible: physics steps per cycle before yielding to '
+            'the executor (so /clock and the wind topic keep up)', read_only=True,
+            integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
         p('max_lag_s', 1.0, _desc('lag behind the wall clock [sim s] after which the schedule '
                                   'is re-anchored (and a warning logged)', 0.01, 1e6))
         p('wind_topic', '/wind/profile', _desc('wind profile topic', read_only=True))
@@ -187,7 +192,11 @@ class SimulatorNode(Node):
         self._next_pub = self._next_marker = self._next_diag = wall
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._loop_period = 1.0 / gp('loop_rate_hz').value
+        self.afap_steps = int(gp('fast_steps_per_cycle').value)
         self.timer = self.create_timer(self._loop_period, self._tick, clock=steady)
+        # as-fast-as-possible mode runs short cycles back to back on a second timer
+        self.fast_timer = self.create_timer(AFAP_PERIOD_S, self._tick, clock=steady)
+        self._select_timer()
         self._publish_state(force=True)
 
     # ------------------------------------------------------------------ callbacks
@@ -200,6 +209,7 @@ class SimulatorNode(Node):
                                                reason='real_time_factor must be >= 0')
                 self.rtf = v
                 self._reanchor()
+                self._select_timer()
                 self.get_logger().info(f'real_time_factor set to {v:g}')
         return SetParametersResult(successful=True)
 
@@ -240,6 +250,16 @@ class SimulatorNode(Node):
         res.success, res.message = True, 'reset to t = 0'
         return res
 
+    def _select_timer(self) -> None:
+        if self.rtf > 0:
+            self.fast_timer.cancel()
+            if self.timer.is_canceled():
+                self.timer.reset()
+        else:
+            self.timer.cancel()
+            if self.fast_timer.is_canceled():
+                self.fast_timer.reset()
+
     def _reanchor(self) -> None:
         now = time.monotonic()
         self._anchor_wall, self._anchor_sim = now, self.sim.t
@@ -262,12 +282,17 @@ class SimulatorNode(Node):
             self._reanchor()
         stepped = 0
         if not self.paused and self.failure is None:
-            budget_end = now + 0.8 * self._loop_period if self.rtf > 0 else now + 0.02
+            budget_end = now + 0.8 * self._loop_period
             if self.rtf > 0:
                 target = self._anchor_sim + (now - self._anchor_wall) * self.rtf
+                max_steps = 1 << 30
             else:
+                # as fast as possible: a few steps per cycle, then yield to the executor so
+                # /clock, the wind node and the wind topic keep pace with simulated time
                 target = math.inf
-            while self.sim.t + 0.5 * self.dt <= target and time.monotonic() < budget_end:
+                max_steps = self.afap_steps
+            while (self.sim.t + 0.5 * self.dt <= target and stepped < max_steps
+                   and time.monotonic() < budget_end):
                 self.wind.now = self.sim.t
                 try:
                     info = self.sim.integrator.step()
