@@ -447,3 +447,23 @@ def test_as_fast_as_possible_keeps_the_wind_topic_fresh(rclpy_context):
     assert rate > 2.0, rate  # faster than real time (N = 40)
     assert 'scenario (wind topic stale)' not in sources, sources
     assert sim.wind.source == 'topic'
+
+
+def test_runtime_parameter_changes_take_effect(rclpy_context):
+    from rclpy.parameter import Parameter
+
+    sim = make_sim(rclpy_context)
+    try:
+        res = sim.set_parameters([Parameter('publish_rate_hz', value=5.0),
+                                  Parameter('tension_limit_n', value=9000.0),
+                                  Parameter('wind_timeout_s', value=0.5),
+                                  Parameter('real_time_factor', value=2.5)])
+        assert all(r.successful for r in res)
+        assert sim._pub_period == pytest.approx(0.2)
+        assert sim.tension_limit == 9000.0 and sim.wind.timeout_s == 0.5 and sim.rtf == 2.5
+        bad = sim.set_parameters([Parameter('real_time_factor', value=-1.0)])
+        assert not bad[0].successful and sim.rtf == 2.5  # the descriptor's range holds
+        ro = sim.set_parameters([Parameter('scenario', value='case_a')])
+        assert not ro[0].successful  # read-only
+    finally:
+        sim.destroy_node()

@@ -115,11 +115,17 @@ def _wait_for(cond, timeout: float) -> bool:
     return False
 
 
-def test_live_run_with_a_mid_run_gust_records_commands_and_answers(tmp_path):
+def test_live_run_with_a_mid_run_gust_records_commands_and_answers(tmp_path, rclpy_context):
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from tether_msgs_bridge.gust import GustCommand
+
     rec = tmp_path / 'live.mcap'
     live = subprocess.Popen([tool('tether-sim'), 'live', 'case_b', *SMALL, '--duration', '600',
                              '--record', str(rec), '--quiet'],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    node = Node('plain_publisher', context=rclpy_context)
     try:
         gust = subprocess.run([tool('tether-gust'), '--timeout', '60', 'constant',
                                '--amplitude', '8', '--t-on', '0.5', '--t-off', '100',
@@ -127,8 +133,13 @@ def test_live_run_with_a_mid_run_gust_records_commands_and_answers(tmp_path):
                               capture_output=True, text=True, timeout=120)
         assert gust.returncode == 0, gust.stderr
         assert json.loads(gust.stdout)['accepted']
+        # a plain default-QoS (volatile) publisher, as `ros2 topic pub` would be
+        pub = node.create_publisher(String, '/wind/gust_command', 10)
+        assert _wait_for(lambda: pub.get_subscription_count() >= 2, 30)  # wind + recorder
+        pub.publish(String(data=GustCommand.cancel('nothing-here').to_json()))
         time.sleep(3.0)  # let the gust arrive in the recorded wind
     finally:
+        node.destroy_node()
         live.send_signal(signal.SIGTERM)  # SIGTERM must finalise the file too
         out = live.communicate(timeout=60)[0]
     assert live.returncode == 0, out
@@ -139,8 +150,10 @@ def test_live_run_with_a_mid_run_gust_records_commands_and_answers(tmp_path):
     for topic in ('/balloon/pose', '/tether/cable', '/wind/profile', '/clock',
                   '/wind/gust_command', '/wind/gust_status', '/diagnostics'):
         assert topic in a, sorted(a)
-    (cmd,) = [m for _, m in a['/wind/gust_command']]
-    assert json.loads(cmd.data)['id'] == 'mid-run'
+    cmds = [json.loads(m.data) for _, m in a['/wind/gust_command']]
+    assert [c['id'] for c in cmds] == ['mid-run', 'nothing-here']
+    # the recording starts at t = 0 (the recorder is subscribed before the nodes start)
+    assert a['/balloon/pose'][0][0] <= 0.05e9 and a['/wind/profile'][0][0] <= 0.05e9
     acks = [json.loads(m.data) for _, m in a['/wind/gust_status']]
     assert any(x['id'] == 'mid-run' and x['accepted'] for x in acks)
     # the recorded wind shows the gust: +8 m/s above 300 m, none below

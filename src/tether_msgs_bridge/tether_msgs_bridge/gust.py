@@ -199,7 +199,7 @@ class GustClient:
     def _on_status(self, msg: Any) -> None:
         try:
             st = GustStatus.from_json(msg.data)
-        except GustSchemaError:
+        except (GustSchemaError, ValueError, TypeError):  # someone else's malformed status
             return
         with self._lock:
             self._answers[st.id] = st

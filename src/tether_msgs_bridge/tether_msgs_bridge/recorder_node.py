@@ -39,6 +39,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     ParameterType,
 )
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -159,9 +160,11 @@ class RecorderNode(Node):
         self._writer = Ros2McapWriter(path, chunk_size=chunk_size, compression=compression)
         self._recording_subs: dict[str, Any] = {}
         self._skipped: set[str] = set()
-        self.create_timer(discovery_period_s, self.discover)
+        # wall-clock timers: under use_sim_time the node clock stands still until /clock
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(discovery_period_s, self.discover, clock=steady)
         if flush_period_s > 0:
-            self.create_timer(flush_period_s, self._flush)
+            self.create_timer(flush_period_s, self._flush, clock=steady)
         self.get_logger().info(f'recording to {path}')
         self.discover()
 

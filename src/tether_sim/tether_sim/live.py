@@ -61,12 +61,13 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None,
     import signal
     import threading
 
+    old_term = None
     if threading.current_thread() is threading.main_thread():
         # rclpy installs no signal handlers for a context of our own: make SIGTERM stop the
         # loop like Ctrl-C, so the nodes are destroyed and a recording is finalised
         def _term(signum: int, frame: Any) -> None:
             raise KeyboardInterrupt
-        signal.signal(signal.SIGTERM, _term)
+        old_term = signal.signal(signal.SIGTERM, _term)
     cfg = config_dir() / 'ros'
     rargs = ['tether-sim-live', '--ros-args', '--params-file', str(cfg / 'sim_node.yaml'),
              '--params-file', str(cfg / 'wind_node.yaml'), *(ros_args or [])]
@@ -125,6 +126,8 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None,
             view.close()
         executor.shutdown()
         rclpy.try_shutdown(context=context)
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
     return 0
 
 

@@ -107,8 +107,12 @@ def live_recorder(context: Any, path: str | Path, sc: Scenario) -> Any:
         Parameter('use_sim_time', value=True)])
     from tether_msgs_bridge import gust
 
-    # gust commands come from short-lived tools (tether-gust, scripts): subscribe up front
-    rec.record_now(gust.COMMAND_TOPIC, 'std_msgs/msg/String', gust.COMMAND_QOS())
+    # subscribe up front to what the nodes will publish, so nothing from t = 0 on is
+    # missed, and to the gust commands, which come from short-lived tools (tether-gust,
+    # scripts; volatile, which matches any publisher)
+    for topic in (*TOPICS.values(), WIND):
+        rec.record_now(topic.name, topic.type, topic.qos)
+    rec.record_now(gust.COMMAND_TOPIC, 'std_msgs/msg/String', gust.COMMAND_QOS(latched=False))
     rec.record_now(gust.STATUS_TOPIC, 'std_msgs/msg/String', gust.STATUS_QOS())
     meta, scen = run_metadata(sc, 'live')
     rec.add_metadata('tether_sim', meta)

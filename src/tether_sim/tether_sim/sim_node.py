@@ -57,6 +57,7 @@ from .telemetry import LATCHED, RELIABLE, TOPICS, state_messages
 
 OK, WARN, ERROR = 0, 1, 2
 AFAP_PERIOD_S = 0.0005  # cycle period when running as fast as possible [s]
+MAX_SKIPPED = 4  # state publications skipped in a row at most when behind
 
 
 class TopicWind:
@@ -174,6 +175,8 @@ class SimulatorNode(Node):
         self.published = 0
         self.dropped_publishes = 0
         self.reanchors = 0
+        self._skipped = 0
+        self._tension_now = 0.0
         self.max_tension_seen = 0.0
         self._last_source = self.wind.source
         self._iters_window: list[int] = []
@@ -201,16 +204,34 @@ class SimulatorNode(Node):
 
     # ------------------------------------------------------------------ callbacks
     def _on_params(self, params: list[Any]) -> SetParametersResult:
+        """Apply run-time changes (ranges are checked by the descriptors)."""
+        period = lambda hz: 1.0 / hz if hz > 0 else math.inf  # noqa: E731
         for prm in params:
+            v = prm.value
             if prm.name == 'real_time_factor':
-                v = float(prm.value)
-                if not (v >= 0 and math.isfinite(v)):
-                    return SetParametersResult(successful=False,
-                                               reason='real_time_factor must be >= 0')
-                self.rtf = v
+                self.rtf = float(v)
                 self._reanchor()
+                self._reset_rtf_window()
                 self._select_timer()
-                self.get_logger().info(f'real_time_factor set to {v:g}')
+                self.get_logger().info(f'real_time_factor set to {float(v):g}')
+            elif prm.name == 'publish_rate_hz':
+                self._pub_period = period(float(v))
+            elif prm.name == 'marker_rate_hz':
+                self._marker_period = period(float(v))
+            elif prm.name == 'diagnostics_rate_hz':
+                self._diag_period = period(float(v))
+            elif prm.name == 'max_lag_s':
+                self.max_lag = float(v)
+            elif prm.name == 'wind_timeout_s':
+                self.wind.timeout_s = float(v)
+            elif prm.name == 'max_wind_speed_m_s':
+                self.max_wind = float(v)
+            elif prm.name == 'tension_limit_n':
+                lim = float(v)
+                self.tension_limit = lim if lim > 0 else \
+                    self.scenario.system.tether.tensile_limit_n
+            elif prm.name == 'tension_warn_fraction':
+                self.warn_fraction = float(v)
         return SetParametersResult(successful=True)
 
     def _on_wind(self, msg: Any) -> None:
@@ -225,6 +246,7 @@ class SimulatorNode(Node):
 
     def _srv_pause(self, req: Any, res: Any) -> Any:
         self.paused = True
+        self.lag = 0.0
         res.success, res.message = True, f'paused at t = {self.sim.t:.3f} s'
         return res
 
@@ -234,18 +256,24 @@ class SimulatorNode(Node):
             return res
         self.paused = False
         self._reanchor()
+        self._reset_rtf_window()
         res.success, res.message = True, f'resumed at t = {self.sim.t:.3f} s'
         return res
 
     def _srv_reset(self, req: Any, res: Any) -> Any:
         try:
             self.sim.reset()
-        except SimulationError as e:
+        except Exception as e:  # noqa: BLE001 - report any failure to the caller
+            self._fail(SimulationError(0.0, 'reset', f'{type(e).__name__}: {e}'))
             res.success, res.message = False, f'reset failed: {e}'
             return res
         self.failure = None
         self.max_tension_seen = 0.0
+        # the last wind table is from the old time line: stale until the next message
+        self.wind.t_received = -math.inf
+        self.wind.now = 0.0
         self._reanchor()
+        self._reset_rtf_window()
         self._publish_state(force=True)
         res.success, res.message = True, 'reset to t = 0'
         return res
@@ -261,9 +289,12 @@ class SimulatorNode(Node):
                 self.fast_timer.reset()
 
     def _reanchor(self) -> None:
-        now = time.monotonic()
-        self._anchor_wall, self._anchor_sim = now, self.sim.t
-        self._rtf_wall0, self._rtf_sim0 = now, self.sim.t
+        """Restart the wall-clock schedule from the current simulated time."""
+        self._anchor_wall, self._anchor_sim = time.monotonic(), self.sim.t
+
+    def _reset_rtf_window(self) -> None:
+        """Restart the window over which the achieved real-time factor is measured."""
+        self._rtf_wall0, self._rtf_sim0 = time.monotonic(), self.sim.t
 
     # ------------------------------------------------------------------ the loop
     def _tick(self) -> None:
@@ -280,9 +311,10 @@ class SimulatorNode(Node):
         if not self._started:  # the schedule starts with the first cycle, not at start-up
             self._started = True
             self._reanchor()
+            self._reset_rtf_window()
         stepped = 0
+        budget_end = now + 0.8 * self._loop_period
         if not self.paused and self.failure is None:
-            budget_end = now + 0.8 * self._loop_period
             if self.rtf > 0:
                 target = self._anchor_sim + (now - self._anchor_wall) * self.rtf
                 max_steps = 1 << 30
@@ -320,11 +352,16 @@ class SimulatorNode(Node):
             self.pub_clock.publish(M.clock(self.sim.t))
         now = time.monotonic()
         if stepped and now >= self._next_pub:
-            behind = self.rtf > 0 and self.lag > 2 * self.dt
+            # physics first: when behind and this cycle used its whole budget, skip the
+            # state messages, but never more than MAX_SKIPPED in a row
+            behind = (self.rtf > 0 and self.lag > 2 * self.dt and now >= budget_end
+                      and self._skipped < MAX_SKIPPED)
             if behind:
-                self.dropped_publishes += 1  # physics first: publish again once caught up
+                self.dropped_publishes += 1
+                self._skipped += 1
             else:
                 self._publish_state()
+                self._skipped = 0
             self._next_pub = max(self._next_pub + self._pub_period, now)
         if now >= self._next_diag:
             self._publish_diagnostics(now)
@@ -351,7 +388,8 @@ class SimulatorNode(Node):
             self._next_marker = max(self._next_marker + self._marker_period, now)
         top = float(np.linalg.norm(sn.balloon_tether_force)) if sn.balloon_tether_force \
             is not None else 0.0
-        self.max_tension_seen = max(self.max_tension_seen, float(sn.axial_tension.max()), top)
+        self._tension_now = max(float(sn.axial_tension.max()), top)
+        self.max_tension_seen = max(self.max_tension_seen, self._tension_now)
         if self.pub_tf is not None and sn.balloon_position is not None:
             self.pub_tf.publish(M.tf_message(sn.t, self.world, self.balloon_frame,
                                              sn.balloon_position, sn.balloon_quaternion))
@@ -388,8 +426,7 @@ class SimulatorNode(Node):
             level, text = WARN, 'wind topic stale; using the scenario wind'
         else:
             level, text = OK, 'running'
-        sn_t = self.sim.system.jf[:, 2]
-        t_max = float(sn_t.max()) if len(sn_t) else 0.0
+        t_max = self._tension_now  # at the last published state (anchor to confluence)
         limit = self.tension_limit
         if t_max > limit:
             tl, tt = ERROR, f'tension {t_max:.0f} N exceeds the {limit:.0f} N limit'
