@@ -61,13 +61,17 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None,
     import signal
     import threading
 
-    old_term = None
+    old_handlers: dict[int, Any] = {}
+    stop: list[int] = []
     if threading.current_thread() is threading.main_thread():
-        # rclpy installs no signal handlers for a context of our own: make SIGTERM stop the
-        # loop like Ctrl-C, so the nodes are destroyed and a recording is finalised
-        def _term(signum: int, frame: Any) -> None:
-            raise KeyboardInterrupt
-        old_term = signal.signal(signal.SIGTERM, _term)
+        # rclpy installs no signal handlers for a context of our own. SIGINT and SIGTERM
+        # only set a flag that the loop checks between callbacks: raising from the handler
+        # could tear a record the recorder is writing. The nodes are then destroyed and a
+        # recording is finalised.
+        def _stop(signum: int, frame: Any) -> None:
+            stop.append(signum)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old_handlers[sig] = signal.signal(sig, _stop)
     cfg = config_dir() / 'ros'
     rargs = ['tether-sim-live', '--ros-args', '--params-file', str(cfg / 'sim_node.yaml'),
              '--params-file', str(cfg / 'wind_node.yaml'), *(ros_args or [])]
@@ -99,7 +103,7 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None,
             on_ready(sim, wind, executor)
         last = time.monotonic()
         next_view = last
-        while context.ok() and sim.sim.t < duration - 1e-9:
+        while context.ok() and not stop and sim.sim.t < duration - 1e-9:
             executor.spin_once(timeout_sec=0.01)
             if sim.failure is not None:
                 print(f'tether-sim live: {sim.failure}', file=sys.stderr)
@@ -126,8 +130,8 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None,
             view.close()
         executor.shutdown()
         rclpy.try_shutdown(context=context)
-        if old_term is not None:
-            signal.signal(signal.SIGTERM, old_term)
+        for sig, handler in old_handlers.items():
+            signal.signal(sig, handler)
     return 0
 
 

@@ -241,11 +241,15 @@ def run_batch(sc: Scenario, out_dir: Path, duration_s: float | None = None,
     if rerun is not None:
         from .viz import open_view, viz_frame
         view = open_view(sim, rerun)
-    old_term = None
+    old_handlers: dict[int, Any] = {}
+    stop: list[int] = []
     if threading.current_thread() is threading.main_thread():
-        def _term(signum: int, frame: Any) -> None:
-            raise KeyboardInterrupt
-        old_term = signal.signal(signal.SIGTERM, _term)
+        # SIGINT/SIGTERM set a flag checked between steps: raising from the handler could
+        # tear an MCAP record half written
+        def _stop(signum: int, frame: Any) -> None:
+            stop.append(signum)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old_handlers[sig] = signal.signal(sig, _stop)
     n_steps = int(round(dur / sc.solver.dt_s))
     ref = sim.reference.r[sim.system.n_seg] if sim.system.has_balloon else None
     stats = RunStats()
@@ -266,6 +270,8 @@ def run_batch(sc: Scenario, out_dir: Path, duration_s: float | None = None,
         interrupted = False
         try:
             for k in range(1, n_steps + 1):
+                if stop:
+                    raise KeyboardInterrupt
                 info = sim.integrator.step()
                 sn = sim.snapshot()
                 stats.add(sn, ref, limit)
@@ -291,8 +297,8 @@ def run_batch(sc: Scenario, out_dir: Path, duration_s: float | None = None,
             interrupted = True
             error = f'interrupted at t = {sim.t:.3f} s'
         finally:
-            if old_term is not None:
-                signal.signal(signal.SIGTERM, old_term)
+            for sig, handler in old_handlers.items():
+                signal.signal(sig, handler)
             if recorder is not None:
                 recorder.close()
             if view is not None:
