@@ -18,6 +18,7 @@ import time
 from typing import Any
 
 from .paths import config_dir
+from .signals import stop_requests
 
 
 def parser() -> argparse.ArgumentParser:
@@ -45,33 +46,26 @@ def parser() -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace, ros_args: list[str] | None = None,
         on_ready: Any = None) -> int:
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.parameter import Parameter
-
     from .scenario import ScenarioError, load
-    from .sim_node import SimulatorNode
-    from .wind_node import WindNode
 
     try:
         sc = load(args.scenario, args.overrides)
     except ScenarioError as e:
         print(f'tether-sim live: scenario error: {e}', file=sys.stderr)
         return 2
-    import signal
-    import threading
+    with stop_requests() as stop:
+        return _run(args, sc, ros_args, on_ready, stop)
 
-    old_handlers: dict[int, Any] = {}
-    stop: list[int] = []
-    if threading.current_thread() is threading.main_thread():
-        # rclpy installs no signal handlers for a context of our own. SIGINT and SIGTERM
-        # only set a flag that the loop checks between callbacks: raising from the handler
-        # could tear a record the recorder is writing. The nodes are then destroyed and a
-        # recording is finalised.
-        def _stop(signum: int, frame: Any) -> None:
-            stop.append(signum)
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            old_handlers[sig] = signal.signal(sig, _stop)
+
+def _run(args: argparse.Namespace, sc: Any, ros_args: list[str] | None, on_ready: Any,
+         stop: list[int]) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from .sim_node import SimulatorNode
+    from .wind_node import WindNode
+
     cfg = config_dir() / 'ros'
     rargs = ['tether-sim-live', '--ros-args', '--params-file', str(cfg / 'sim_node.yaml'),
              '--params-file', str(cfg / 'wind_node.yaml'), *(ros_args or [])]
@@ -130,8 +124,6 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None,
             view.close()
         executor.shutdown()
         rclpy.try_shutdown(context=context)
-        for sig, handler in old_handlers.items():
-            signal.signal(sig, handler)
     return 0
 
 

@@ -225,8 +225,7 @@ def run_batch(sc: Scenario, out_dir: Path, duration_s: float | None = None,
     finalised (``"error"`` in the summary), then it raises (:class:`Interrupted` for a
     signal).
     """
-    import signal
-    import threading
+    from .signals import stop_requests
 
     out_dir.mkdir(parents=True, exist_ok=True)
     dur = sc.duration_s if duration_s is None else duration_s
@@ -239,17 +238,18 @@ def run_batch(sc: Scenario, out_dir: Path, duration_s: float | None = None,
         from .recording import RunRecorder
         recorder = RunRecorder(record, sim)
     if rerun is not None:
-        from .viz import open_view, viz_frame
+        from .viz import open_view
         view = open_view(sim, rerun)
-    old_handlers: dict[int, Any] = {}
-    stop: list[int] = []
-    if threading.current_thread() is threading.main_thread():
-        # SIGINT/SIGTERM set a flag checked between steps: raising from the handler could
-        # tear an MCAP record half written
-        def _stop(signum: int, frame: Any) -> None:
-            stop.append(signum)
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            old_handlers[sig] = signal.signal(sig, _stop)
+    with stop_requests() as stop:
+        return _run_batch(sc, out_dir, dur, progress, on_step, sim, t_init, recorder, view,
+                          record, stop)
+
+
+def _run_batch(sc: Scenario, out_dir: Path, dur: float, progress: TextIO | None,
+               on_step: Callable[[Simulation], None] | None, sim: Simulation, t_init: float,
+               recorder: Any, view: Any, record: Path | None, stop: list[int]) -> dict[str, Any]:
+    if view is not None:
+        from .viz import viz_frame
     n_steps = int(round(dur / sc.solver.dt_s))
     ref = sim.reference.r[sim.system.n_seg] if sim.system.has_balloon else None
     stats = RunStats()
@@ -297,8 +297,6 @@ def run_batch(sc: Scenario, out_dir: Path, duration_s: float | None = None,
             interrupted = True
             error = f'interrupted at t = {sim.t:.3f} s'
         finally:
-            for sig, handler in old_handlers.items():
-                signal.signal(sig, handler)
             if recorder is not None:
                 recorder.close()
             if view is not None:
