@@ -175,6 +175,13 @@ class RunStats:
             self.roll.append(rl)
 
 
+def anchor_tension_angle(force: np.ndarray) -> tuple[float, float]:
+    """Anchor tension [N] and its angle from the vertical [deg] (0 for no force)."""
+    ta = float(np.linalg.norm(force))
+    ang = math.degrees(math.atan2(math.hypot(force[0], force[1]), force[2])) if ta > 0 else 0.0
+    return ta, ang
+
+
 def _csv_header(has_balloon: bool) -> list[str]:
     cols = ['t_s']
     if has_balloon:
@@ -199,9 +206,7 @@ def _csv_row(sim: Simulation, sn: Snapshot, ref: np.ndarray | None, iters: int) 
                 sn.bridle_tension.min()]
     else:
         row += list(sim.system.top_point(sim.state))
-    a = sn.anchor_force
-    ta = float(np.linalg.norm(a))
-    ang = math.degrees(math.atan2(math.hypot(a[0], a[1]), a[2])) if ta > 0 else 0.0
+    ta, ang = anchor_tension_angle(sn.anchor_force)
     row += [ta, ang, sn.axial_tension.max(), sn.axial_tension.min(), sn.axial_tension[-1],
             iters]
     return [f'{v:.6g}' if isinstance(v, float | np.floating) else v for v in row]
@@ -383,13 +388,12 @@ def static_report(sc: Scenario) -> dict[str, Any]:
     ref = solve_static(calm, system.straight_state())
     res = solve_static(system, ref.state) if not isinstance(system.wind, CalmAir) else ref
     sn = system.snapshot(res.state, 0.0)
-    a = sn.anchor_force
-    ta = float(np.linalg.norm(a))
+    ta, ang = anchor_tension_angle(sn.anchor_force)
     out: dict[str, Any] = {
         'scenario': sc.name,
         'anchor_tension_n': ta,
-        'anchor_angle_from_vertical_deg': math.degrees(math.atan2(math.hypot(a[0], a[1]), a[2])),
-        'anchor_force_n': a.tolist(),
+        'anchor_angle_from_vertical_deg': ang,
+        'anchor_force_n': sn.anchor_force.tolist(),
         'max_axial_tension_n': float(sn.axial_tension.max()),
         'top_tension_n': float(sn.axial_tension[-1]),
         'residual_force_n': res.max_force_residual_n,

@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, String
 
 from tether_msgs_bridge import gust as G
@@ -33,9 +32,8 @@ from .node_util import spin_node
 from .physics.wind import Gust, GustyWind, WindField
 from .scenario import ProfileParams, ScenarioError, load, parse_gust
 from .simulation import build_gust, build_profile
+from .telemetry import WIND
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 BAND_EDGE_M = 0.01  # extra levels this far either side of a gust band edge [m]
 
 
@@ -87,7 +85,8 @@ class WindNode(Node):
             self.base = build_profile(pr)
             desc = f'{pr.type} profile'
         self.z_levels = np.arange(0.0, gp('z_max_m').value + 1e-9, gp('z_step_m').value)
-        self.pub = self.create_publisher(Float64MultiArray, gp('profile_topic').value, LATCHED)
+        self.pub = self.create_publisher(Float64MultiArray, gp('profile_topic').value,
+                                         WIND.qos)
         self.pub_status = self.create_publisher(String, G.STATUS_TOPIC, G.STATUS_QOS())
         self.sub = self.create_subscription(String, G.COMMAND_TOPIC, self._on_command,
                                             G.COMMAND_QOS(latched=False))

@@ -263,7 +263,6 @@ class BDF2Integrator:
         return False, f'no convergence in {NEWTON_MAXITER} iterations', NEWTON_MAXITER, V, wind
 
     def _check(self, st: State, t: float) -> None:
-        s = self.system
         for name, arr in (('position', st.r), ('orientation', st.q), ('velocity', st.v),
                           ('angular velocity', st.w)):
             bad = ~np.isfinite(arr).all(axis=1)
@@ -275,7 +274,6 @@ class BDF2Integrator:
             b = int(np.argmax(speed))
             raise SimulationError(t, f'{self._body_name(b)} velocity',
                                   f'{speed[b]:.3g} exceeds {SPEED_LIMIT:g}: diverged')
-        del s
 
     def _body_name(self, b: int) -> str:
         if b < self.system.n_seg:
