@@ -268,7 +268,10 @@ class RunStats:
         self.altitude.add(altitude)
 
 
-def _csv_header(has_balloon: bool) -> list[str]:
+WINCH_COLUMNS = ['paid_out_m', 'line_speed_m_s', 'drum_tension_n', 'n_segments']
+
+
+def _csv_header(has_balloon: bool, winch: bool = False) -> list[str]:
     cols = ['t_s']
     if has_balloon:
         cols += [
@@ -299,7 +302,7 @@ def _csv_header(has_balloon: bool) -> list[str]:
         'top_tension_n',
         'newton_iters',
     ]
-    return cols
+    return cols + (WINCH_COLUMNS if winch else [])
 
 
 def _csv_row(sim: Simulation, sn: Snapshot, ref: np.ndarray | None, iters: int) -> list[Any]:
@@ -329,6 +332,9 @@ def _csv_row(sim: Simulation, sn: Snapshot, ref: np.ndarray | None, iters: int) 
         top_tension(sn, sim.system),
         iters,
     ]
+    if sim.winch is not None:
+        w = sim.winch.winch
+        row += [w.paid_out, w.speed, float(np.linalg.norm(sn.anchor_force)), sim.system.n_seg]
     return [f'{v:.6g}' if isinstance(v, float | np.floating) else v for v in row]
 
 
@@ -410,7 +416,7 @@ def _run_batch(
     warned = False
     with (out_dir / 'timeseries.csv').open('w', newline='') as fh:
         wr = csv.writer(fh)
-        wr.writerow(_csv_header(sim.system.has_balloon))
+        wr.writerow(_csv_header(sim.system.has_balloon, sim.winch is not None))
         sn = sim.snapshot()
         stats.add(sn, ref, limit)
         wr.writerow(_csv_row(sim, sn, ref, 0))
@@ -421,7 +427,7 @@ def _run_batch(
             for k in range(1, n_steps + 1):
                 if stop:
                     raise KeyboardInterrupt
-                info = sim.integrator.step()
+                info = sim.step()
                 output = k % sc.solver.output_every == 0 or k == n_steps
                 over = stats.over_limit_steps
                 if output:
@@ -537,6 +543,8 @@ def _summary(
             'force its signed part along the cable (negative = compression)'
         ),
     }
+    if sim.winch is not None:
+        out['winch'] = winch_summary(sim)
     if st.x.n:
         out['balloon'] = {
             'x_disp_max_m': st.x.hi,
@@ -556,6 +564,26 @@ def _summary(
             'bridle_tension_range_n': st.bridle.pair(),
         }
     return out
+
+
+def winch_summary(sim: Simulation) -> dict[str, Any]:
+    """The winch's part of ``summary.json``: lengths, work, mass bookkeeping, events."""
+    wd = sim.winch
+    assert wd is not None
+    w = wd.winch
+    return {
+        'initial_length_m': sim.scenario.system.tether.length_m,
+        'paid_out_m': w.paid_out,
+        'line_speed_m_s': w.speed,
+        'drum_tension_n': w.tension,
+        'n_segments': sim.system.n_seg,
+        'remeshes': wd.remeshes,
+        'winch_work_j': w.work_j,
+        'airborne_mass_kg': sim.system.airborne_mass(),
+        'drum_mass_kg': wd.drum_mass(),
+        'brake': w.brake,
+        'events': [{'t_s': e.t, 'kind': e.kind, 'message': e.message} for e in w.events],
+    }
 
 
 def static_report(sc: Scenario) -> dict[str, Any]:

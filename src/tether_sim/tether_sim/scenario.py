@@ -33,7 +33,7 @@ from tether_msgs_bridge import gust_schema as G
 from tether_msgs_bridge.gust_schema import clip, short_repr
 
 from .paths import scenarios_dir
-from .physics.params import SystemParams, p
+from .physics.params import SystemParams, WinchParams, p
 
 MAX_SCENARIO_BYTES = 1 << 20  # Largest scenario file [bytes].
 MAX_EXTENDS_DEPTH = 16  # Longest ``extends`` chain [files].
@@ -313,6 +313,11 @@ class Scenario:
     system: SystemParams = p('-')
     wind: WindParams = p('-')
     description: str = p('-', default='')
+    winch: WinchParams | None = p(
+        '-',
+        doc='ground winch (drum, motor, brake, limits, speed schedule); null: none',
+        default=None,
+    )
     source: str = field(default='', metadata={'internal': True})
 
 
@@ -399,6 +404,12 @@ def _convert(value: Any, tp: Any, key: str, md: dict[str, Any]) -> Any:
                 f'{key}: expected an integer, got {type(value).__name__} {short_repr(value)}'
             )
         _check_range(value, key, md)
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ScenarioError(
+                f'{key}: expected true or false, got {type(value).__name__} {short_repr(value)}'
+            )
         return value
     if tp is str:
         if not isinstance(value, str):
@@ -587,6 +598,59 @@ def _cross_checks(sc: Scenario) -> None:
     if s.bridle is not None:
         _check_bridle(sc, where)
     _check_turbulence(sc, where)
+    if sc.winch is not None:
+        _check_winch(sc, where)
+
+
+def _check_winch(sc: Scenario, where: str) -> None:
+    """A winch the re-mesh can follow (physics/winch.py): a spherical anchor, enough
+    segments, a minimum length that keeps them, a drum that holds the initial length, a
+    line that moves less than a tenth of a segment per step, and a schedule in order."""
+    from .physics.winch import MIN_SEGMENT_RATIO, MIN_SEGMENTS, SPLIT_RATIO
+
+    w = sc.winch
+    assert w is not None
+    tp = sc.system.tether
+    key = f'{where}winch'
+    L = tp.length_m / tp.n_segments
+    if tp.anchor != 'spherical':
+        raise ScenarioError(
+            f"{key}: needs system.tether.anchor 'spherical' (the cable leaves the drum at a "
+            f'ball joint), got {tp.anchor!r}'
+        )
+    if tp.n_segments < MIN_SEGMENTS:
+        raise ScenarioError(
+            f'{key}: needs system.tether.n_segments >= {MIN_SEGMENTS}, got {tp.n_segments}'
+        )
+    shortest = (MIN_SEGMENTS - 1 + MIN_SEGMENT_RATIO + 0.2) * L
+    if w.min_length_m < shortest:
+        raise ScenarioError(
+            f'{key}.min_length_m: {w.min_length_m:g} m is below {shortest:.4g} m, the '
+            f'shortest chain of {MIN_SEGMENTS} segments of L = {L:.4g} m the re-mesh keeps'
+        )
+    if not w.min_length_m <= tp.length_m <= w.capacity_m:
+        raise ScenarioError(
+            f'{key}: the tether length {tp.length_m:g} m (system.tether.length_m) must lie '
+            f'between min_length_m = {w.min_length_m:g} m and capacity_m = {w.capacity_m:g} m'
+        )
+    step = w.max_speed_m_s * sc.solver.dt_s
+    if step > 0.1 * L:
+        raise ScenarioError(
+            f'{key}.max_speed_m_s: {w.max_speed_m_s:g} m/s moves the line {step:.3g} m per '
+            f'step (solver.dt_s = {sc.solver.dt_s:g} s), more than a tenth of a segment '
+            f'(L = {L:.4g} m; the bottom segment splits at {SPLIT_RATIO} L)'
+        )
+    for i, c in enumerate(w.schedule):
+        if not c.t_end_s > c.t_start_s:
+            raise ScenarioError(
+                f'{key}.schedule.{i}.t_end_s: {c.t_end_s:g} s is not after t_start_s = '
+                f'{c.t_start_s:g} s'
+            )
+        if abs(c.speed_m_s) > w.max_speed_m_s:
+            raise ScenarioError(
+                f'{key}.schedule.{i}.speed_m_s: {c.speed_m_s:g} m/s is beyond max_speed_m_s '
+                f'= {w.max_speed_m_s:g} m/s'
+            )
 
 
 def profile_speed(pr: ProfileParams, gravity_m_s2: float, z_m: float) -> float:

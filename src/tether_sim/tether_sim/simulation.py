@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .physics.integrator import BDF2Integrator
+from .physics.integrator import BDF2Integrator, StepInfo
 from .physics.statics import solve_static
 from .physics.system import Snapshot, State, System
 from .physics.turbulence import (
@@ -21,6 +21,7 @@ from .physics.turbulence import (
     TurbulenceSpec,
     TurbulentWind,
 )
+from .physics.winch import WinchDrive
 from .physics.wind import (
     CalmAir,
     ConstantGust,
@@ -119,12 +120,16 @@ def build_wind(sc: Scenario, turbulence: bool = True) -> WindField:
 
 
 def build_system(sc: Scenario, wind: WindField | None = None) -> System:
-    return System(
+    """The scenario's system; with a winch, in the material description it needs."""
+    s = System(
         sc.system,
         build_wind(sc) if wind is None else wind,
         wind_on_tether='tether' in sc.wind.applies_to,
         wind_on_balloon='balloon' in sc.wind.applies_to,
     )
+    if sc.winch is not None:
+        s.use_material()
+    return s
 
 
 @dataclass
@@ -132,7 +137,8 @@ class Simulation:
     """A scenario's system, initialised, with its integrator.
 
     ``reference`` is the calm-air equilibrium; balloon displacements are measured from it
-    (paper: X downwind, Y = descent below the calm-air height).
+    (paper: X downwind, Y = descent below the calm-air height). ``winch`` drives the
+    tether's length when the scenario has one (:class:`~tether_sim.physics.winch.WinchDrive`).
     """
 
     scenario: Scenario
@@ -140,11 +146,14 @@ class Simulation:
     system: System = field(init=False)
     integrator: BDF2Integrator = field(init=False)
     reference: State = field(init=False)
+    winch: WinchDrive | None = field(init=False, default=None)
 
     def __post_init__(self) -> None:
         sc = self.scenario
         self.system = build_system(sc, self.wind)
         calm = System(sc.system, CalmAir())
+        if sc.winch is not None:
+            calm.use_material()
         straight = self.system.straight_state()
         if sc.initial_state == 'straight':
             self.reference = straight
@@ -165,6 +174,9 @@ class Simulation:
         self.integrator = BDF2Integrator(
             self.system, init, s.dt_s, 0.0, s.atol_lin_m_s, s.atol_ang_rad_s, s.rtol
         )
+        self.winch = (
+            None if sc.winch is None else WinchDrive(sc.winch, self.system, self.integrator)
+        )
 
     @property
     def t(self) -> float:
@@ -174,8 +186,11 @@ class Simulation:
     def state(self) -> State:
         return self.integrator.state
 
-    def step(self) -> None:
-        self.integrator.step()
+    def step(self) -> StepInfo:
+        """One output step (with the winch, when there is one)."""
+        if self.winch is None:
+            return self.integrator.step()
+        return self.winch.step()
 
     def snapshot(self) -> Snapshot:
         return self.system.snapshot(self.state, self.t, self.integrator.accel)

@@ -114,13 +114,27 @@ class BDF2Integrator:
         self.atol = np.array([atol_lin] * 3 + [atol_ang] * 3)
         self.rtol = rtol
         self.counters = Counters()
-        B = system.n_bodies
-        # velocities (B, 6) of ``state``, of ``prev`` and a spare for the next step's
+        self._have_lu = False
+        self._lu_gamma = -1.0
+        self._refresh = True
+        self._rate_est = 1.0  # Newton's contraction rate with this matrix (1: unknown)
+        self._unmeasured = 0  # steps since it was last measured
         self._V = state.V
         self._Vp = self._V.copy()
+        self._dq = np.zeros((system.n_bodies, 3))
+        self._allocate()
+        self._acc_V_t = np.zeros((system.n_bodies, 6))  # V~ of the last accepted step
+        self._acc_gamma = 0.0
+
+    def _allocate(self) -> None:
+        """Work arrays for the system's current number of bodies, and the argument tuples
+        of the compiled Newton iteration (which hold the system's arrays)."""
+        s = self.system
+        B = s.n_bodies
+        # a spare for the next step's velocities (those of ``state`` and ``prev`` are
+        # ``_V`` and ``_Vp``)
         self._Vc = np.zeros((B, 6))
-        # rotation vectors of the last step (q = q- exp(dq)) and a spare for the next's
-        self._dq = np.zeros((B, 3))
+        # a spare for the next step's rotation vectors (the last step's are ``_dq``)
         self._dq_spare = np.zeros((B, 3))
         # Newton matrix: block diagonals and their factors
         self._lo = np.zeros((B, 6, 6))
@@ -128,11 +142,6 @@ class BDF2Integrator:
         self._up = np.zeros((B, 6, 6))
         self._inv = np.zeros((B, 6, 6))
         self._W = np.zeros((B, 6, 6))
-        self._have_lu = False
-        self._lu_gamma = -1.0
-        self._refresh = True
-        self._rate_est = 1.0  # Newton's contraction rate with this matrix (1: unknown)
-        self._unmeasured = 0  # steps since it was last measured
         # kernel work arrays
         self._G = np.zeros((B, 6))
         self._G0 = np.zeros((B, 6))
@@ -143,9 +152,6 @@ class BDF2Integrator:
         self._V_t = np.zeros((B, 6))
         self._r = np.zeros((B, 3))
         self._q = np.zeros((B, 4))
-        self._acc_V_t = np.zeros((B, 6))  # V~ of the last accepted step (for ``accel``)
-        self._acc_gamma = 0.0
-        s = system
         # the fixed arguments of newton.iterate: before and after the rate estimate
         self._newton_args = (
             *s.model_args,
@@ -171,6 +177,28 @@ class BDF2Integrator:
             s.aux,
         )
         self.last_wind = np.zeros((B, 3))
+
+    def replace_bodies(
+        self, state: State, prev: State | None, dq: np.ndarray, acc_V_t: np.ndarray
+    ) -> None:
+        """Continue from ``state`` after the system's bodies changed (a winch's re-mesh).
+
+        ``prev`` is the previous step's state and ``dq`` (B, 3) the last step's rotation
+        vectors (``q = q- exp(dq)``) on the new bodies, so BDF2 keeps its history and its
+        order; ``acc_V_t`` the last step's ``V~`` (for :attr:`accel`). The Newton matrix is
+        rebuilt at the next step.
+        """
+        self.state = state.copy()
+        self.prev = prev.copy() if prev is not None else None
+        self._V = state.V
+        self._Vp = prev.V if prev is not None else self._V.copy()
+        self._dq = np.array(dq, dtype=float)
+        self._allocate()
+        self._acc_V_t = np.array(acc_V_t, dtype=float)
+        self._have_lu = False
+        self._refresh = True
+        self._rate_est = 1.0
+        self._unmeasured = 0
 
     @property
     def accel(self) -> np.ndarray:

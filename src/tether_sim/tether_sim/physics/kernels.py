@@ -90,7 +90,9 @@ SP_CB_OFF = 24  # 3 values: centre of buoyancy in the body frame [m]
 SP_DIST = 27  # 3 values: distributed dead load [N/m], world
 SP_TIP = 30  # 3 values: tip dead load [N], world (no balloon)
 SP_LATERAL = 33  # 1.0: side force and yaw moment mirrored from the lift and pitch fits
-SP_SIZE = 34
+SP_LBOT = 34  # length of the bottom segment, seg 0 [m] (= SP_L unless a winch changes it)
+SP_LBOT_RATE = 35  # its rate of change [m/s] (the winch's line speed; 0 without one)
+SP_SIZE = 36
 
 # Indices into the aerodynamic diagnostics vector ``aux``.
 AUX_ALPHA_DEG = 0  # angle of attack used by the fits (after clamping) [deg]
@@ -170,19 +172,34 @@ def forces(
         wb = rot(Rb, row3(w, j))
         vr = sub(row3(wind, j), vb)
         D = diam[j]
+        if j == 0:
+            # the bottom segment may grow or shrink at the anchor (a winch): its ends move
+            # apart at the rate SP_LBOT_RATE, half of it at each end
+            Lj = sp[SP_LBOT]
+            bot_j = (0.0, 0.0, -0.5 * Lj)
+            top_j = (0.0, 0.0, 0.5 * Lj)
+            half_rate = scale(column(Rb, 2), 0.5 * sp[SP_LBOT_RATE])
+            vb_joint = sub(vb, half_rate)
+            vb_up = add(vb, half_rate)
+        else:
+            Lj = L
+            bot_j = bot
+            top_j = top
+            vb_joint = vb
+            vb_up = vb
         f_own_b = add(
-            segment_force(mass[j], D, L, rho, g, cdt, cft, dist, column(Rb, 2), vr),
-            contact_force(D, L, rb[2], vb, kb, cbg, mu, veps),
+            segment_force(mass[j], D, Lj, rho, g, cdt, cft, dist, column(Rb, 2), vr),
+            contact_force(D, Lj, rb[2], vb, kb, cbg, mu, veps),
         )
         f, t, f_w, ta_w, tb_w = joint_wrench(
-            Ra, qa, ra, va, wa, sa, Rb, qb, rb, vb, wb, bot, row6(jK, j), row6(jC, j)
+            Ra, qa, ra, va, wa, sa, Rb, qb, rb, vb_joint, wb, bot_j, row6(jK, j), row6(jC, j)
         )
         set_row3(jf, j, f)
         set_row3(jt, j, t)
         if j > 0:  # segment j - 1 has all its loads
             set_row3(F, j - 1, add(f_own_a, sub(f_w, f_up)))
             set_row3(Tw, j - 1, add(ta_w, t_up))
-        Ra, qa, ra, va, wa, sa = Rb, qb, rb, vb, wb, top
+        Ra, qa, ra, va, wa, sa = Rb, qb, rb, vb_up, wb, top_j
         f_own_a = f_own_b
         f_up = f_w
         t_up = tb_w
@@ -191,7 +208,7 @@ def forces(
     set_row3(Tw, s, t_up)
 
     # the top segment (body s) is still Ra, ra, wa; Pc its top end, the confluence point
-    Pc = add(ra, rot(Ra, top))
+    Pc = add(ra, rot(Ra, sa))
     if sp[SP_HAS_BALLOON] > 0.0:
         # --- bridle: tension-only elastic lines, confluence point -> hull ring ----------
         nb = n_seg
@@ -498,18 +515,25 @@ def potential_energy(r, q, n_seg, sp, diam, mass, jK, att, l0, lk):
     E = 0.0
     for i in range(n_seg):
         ri = row3(r, i)
-        E += segment_potential(mass[i], diam[i], L, rho, g, dist, ri)
-        E += contact_potential(diam[i], L, r[i, 2], sp[SP_KB])
+        Li = sp[SP_LBOT] if i == 0 else L
+        E += segment_potential(mass[i], diam[i], Li, rho, g, dist, ri)
+        E += contact_potential(diam[i], Li, r[i, 2], sp[SP_KB])
     zero = (0.0, 0.0, 0.0)
     Ra, qa, ra, sa = IDENTITY, QUAT_IDENTITY, zero, zero  # the ground below j0
     for j in range(n_seg):
         qb = row4(q, j)
         Rb = quat_matrix(qb)
         rb = row3(r, j)
-        d, phi, _ = joint_deflection(Ra, qa, ra, sa, Rb, qb, rb, bot)
+        if j == 0:
+            bot_j = (0.0, 0.0, -0.5 * sp[SP_LBOT])
+            top_j = (0.0, 0.0, 0.5 * sp[SP_LBOT])
+        else:
+            bot_j = bot
+            top_j = top
+        d, phi, _ = joint_deflection(Ra, qa, ra, sa, Rb, qb, rb, bot_j)
         E += joint_potential(d, phi, row6(jK, j))
-        Ra, qa, ra, sa = Rb, qb, rb, top
-    Pc = add(ra, rot(Ra, top))
+        Ra, qa, ra, sa = Rb, qb, rb, top_j
+    Pc = add(ra, rot(Ra, sa))
     if sp[SP_HAS_BALLOON] > 0.0:
         nb = n_seg
         rb = row3(r, nb)

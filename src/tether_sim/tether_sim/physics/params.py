@@ -171,3 +171,58 @@ class SystemParams:
     balloon: BalloonParams | None
     bridle: BridleParams | None
     environment: EnvironmentParams
+
+
+@dataclass(frozen=True)
+class SpeedCommand:
+    """One entry of ``winch.schedule``: command ``speed_m_s`` from ``t_start_s`` to
+    ``t_end_s`` (positive: pay out). Outside every entry the command is zero."""
+
+    t_start_s: float = p('s', 0.0, 1e7, 'start of the command')
+    t_end_s: float = p('s', 0.0, 1e7, 'end of the command')
+    speed_m_s: float = p('m/s', -100.0, 100.0, 'line speed, positive paying out')
+
+
+@dataclass(frozen=True)
+class WinchParams:
+    """Ground winch (scenario section ``winch``): drum, motor, brake, limits, schedule."""
+
+    drum_radius_m: float = p('m', 0.0, 10.0, 'drum radius', lo_open=True, default=0.5)
+    drum_inertia_kg_m2: float = p(
+        'kg m^2', 0.0, 1e6, 'drum and motor inertia about its axis', lo_open=True, default=20.0
+    )
+    speed_time_constant_s: float = p(
+        's', 0.0, 100.0, 'first-order speed loop time constant', lo_open=True, default=2.0
+    )
+    max_torque_n_m: float = p(
+        'N m', 0.0, 1e8, 'motor torque limit (line force limit = torque / radius)', lo_open=True,
+        default=10000.0,
+    )  # fmt: skip
+    max_speed_m_s: float = p('m/s', 0.0, 100.0, 'largest line speed', lo_open=True, default=5.0)
+    min_length_m: float = p(
+        'm', 0.0, 1e5, 'shortest paid-out length (the bridle at the drum)', lo_open=True,
+        default=20.0,
+    )  # fmt: skip
+    capacity_m: float = p(
+        'm', 0.0, 1e5, 'cable the drum holds (paid out plus stored)', lo_open=True, default=1000.0
+    )
+    brake: bool = field(default=False, metadata={'unit': '-', 'doc': 'brake engaged at start'})
+    schedule: tuple[SpeedCommand, ...] = p('-', doc='speed commands for batch runs', default=())
+
+    @property
+    def max_line_force_n(self) -> float:
+        """The motor's line force limit [N]: torque limit over drum radius."""
+        return self.max_torque_n_m / self.drum_radius_m
+
+    @property
+    def line_inertia_kg(self) -> float:
+        """The drum's inertia seen at the line, ``J / R^2`` [kg]."""
+        return self.drum_inertia_kg_m2 / self.drum_radius_m**2
+
+    def scheduled_speed(self, t: float) -> float:
+        """The schedule's command at time ``t`` [m/s] (the last entry containing ``t``)."""
+        u = 0.0
+        for c in self.schedule:
+            if c.t_start_s <= t < c.t_end_s:
+                u = c.speed_m_s
+        return u

@@ -24,6 +24,7 @@ from .bushing import bushing_stiffness, critical_damping, spherical_stiffness
 from .errors import SimulationError
 from .params import SystemParams
 from .rotations import quat_from_yaw, quat_mul_py, quat_to_matrix_np, ros_rpy
+from .tether import CableMaterial
 from .wind import CalmAir, WindField
 
 BALLOON_HEADING_RAD = math.pi  # the nose faces the mean wind, which blows along +x
@@ -193,6 +194,9 @@ class System:
 
         sp = np.zeros(K.SP_SIZE)
         sp[K.SP_L] = L
+        sp[K.SP_LBOT] = L
+        self.seg_lengths = np.full(n, L)  # [m]; only seg 0 differs, under a winch
+        self.material: CableMaterial | None = None  # set by use_material (a winch)
         sp[K.SP_RHO] = rho
         sp[K.SP_G] = env.gravity_m_s2
         sp[K.SP_CDT] = tp.drag_coefficient
@@ -439,7 +443,7 @@ class System:
             Rb = self.Rw[n]  # forces() left every body's rotation matrix here
             rpy = ros_rpy(qb)
             paper = paper_angles_deg(qb)
-            top = state.r[n - 1] + (0.5 * self.seg_length) * self.Rw[n - 1, :, 2]
+            top = state.r[n - 1] + (0.5 * self.seg_lengths[n - 1]) * self.Rw[n - 1, :, 2]
             u = state.r[n] + self.att @ Rb.T - top
             u /= np.linalg.norm(u, axis=1)[:, None]
             btf = -(self.bt[:, None] * u).sum(axis=0)
@@ -471,10 +475,10 @@ class System:
         anchor first), then the top end of the last one (the confluence point)."""
         n = self.n_seg
         R = quat_to_matrix_np(state.q[:n])
-        half = self.seg_length / 2
+        half = self.seg_lengths / 2
         pts = np.empty((n + 1, 3))
-        pts[:n] = state.r[:n] - half * R[:, :, 2]
-        pts[n] = state.r[n - 1] + half * R[n - 1, :, 2]
+        pts[:n] = state.r[:n] - half[:, None] * R[:, :, 2]
+        pts[n] = state.r[n - 1] + half[n - 1] * R[n - 1, :, 2]
         return pts
 
     def bridle_lines(self, state: State) -> np.ndarray:
@@ -492,5 +496,171 @@ class System:
         """Top end of the tether (the confluence point) [m]."""
         s = self.n_seg - 1
         return state.r[s] + quat_to_matrix_np(state.q[s]) @ np.array(
-            [0.0, 0.0, self.seg_length / 2]
+            [0.0, 0.0, self.seg_lengths[s] / 2]
         )
+
+    # ----------------------------------------------------------------------------------
+    # variable length (a winch, physics/winch.py): segments 1 .. N-1 keep the nominal
+    # length L and their material; seg 0 holds the material between (N - 1) L and the
+    # paid-out length, and grows or shrinks at the anchor
+    @property
+    def paid_out(self) -> float:
+        """Unstretched tether length, anchor to confluence point [m]."""
+        return float(self.seg_lengths.sum())
+
+    def use_material(self) -> None:
+        """Switch to the material description the winch needs: every segment's diameter,
+        mass, inertia and joint stiffness from the material it holds (masses as exact
+        integrals of the taper, :class:`~tether_sim.physics.tether.CableMaterial`)."""
+        tp = self.params.tether
+        if self.n_seg < 3:
+            raise ValueError('a winched tether needs at least 3 segments')
+        self.material = CableMaterial(
+            tp.diameter_top_m, tp.diameter_bottom_m, tp.length_m, tp.density_kg_m3
+        )
+        self.set_segments(self.n_seg, float(self.seg_lengths[0]))
+
+    def segment_arrays(self, n: int, l0: float) -> dict[str, np.ndarray]:
+        """Per-segment and per-joint arrays of a chain of ``n`` segments whose bottom one
+        is ``l0`` [m] long (the others ``L``), from the material: ``lengths``, ``diam``,
+        ``mass``, ``inertia``, ``madd`` (n rows) and ``jK``, ``jC`` (n joints)."""
+        mat = self.material
+        assert mat is not None
+        tp = self.params.tether
+        rho = self.params.environment.air_density_kg_m3
+        L = self.seg_length
+        lengths = np.full(n, L)
+        lengths[0] = l0
+        # material coordinate of each segment's top and bottom end, from the confluence
+        k = np.arange(n)
+        s_top = (n - 1 - k) * L
+        s_bot = s_top + lengths
+        diam = mat.diameter(0.5 * (s_top + s_bot))
+        mass = mat.mass_between(s_top, s_bot)
+        inertia = np.zeros((n, 3, 3))
+        i_tr = mass * (3 * (diam / 2) ** 2 + lengths**2) / 12
+        inertia[:, 0, 0] = i_tr
+        inertia[:, 1, 1] = i_tr
+        inertia[:, 2, 2] = mass * diam**2 / 8
+        madd = np.zeros((n, 3))
+        vol = mass / tp.density_kg_m3
+        madd[:, 0] = tp.added_mass_coefficient * rho * vol
+        madd[:, 1] = tp.added_mass_coefficient * rho * vol
+        d_joint = mat.diameter(s_bot)
+        l_eff = np.full(n, L)
+        l_eff[0] = l_eff[1] = 0.5 * (l0 + L)
+        jK = np.zeros((n, 6))
+        jC = np.zeros((n, 6))
+        for j in range(n):
+            jK[j], jC[j] = self._joint(j, d_joint[j], l_eff[j], mass, inertia)
+        return {
+            'lengths': lengths,
+            'diam': diam,
+            'mass': mass,
+            'inertia': inertia,
+            'madd': madd,
+            'jK': jK,
+            'jC': jC,
+        }
+
+    def _joint(
+        self, j: int, d: float, l_eff: float, mass: np.ndarray, inertia: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Stiffness and damping of joint ``j`` (as :meth:`__init__` builds them) for a
+        joint diameter ``d`` and effective length ``l_eff`` (centre to centre)."""
+        tp = self.params.tether
+        if j == 0:
+            if tp.anchor == 'clamped':
+                k = bushing_stiffness(
+                    tp.youngs_modulus_pa, tp.poisson_ratio, d, l_eff, tp.torsion_factor
+                )
+                k[3:] *= 2.0
+            else:
+                k = spherical_stiffness(tp.youngs_modulus_pa, d, l_eff)
+            m_eff = mass[0]
+            i_eff = np.diag(inertia[0]).copy()
+        else:
+            if tp.joint == 'bushing':
+                k = bushing_stiffness(
+                    tp.youngs_modulus_pa, tp.poisson_ratio, d, l_eff, tp.torsion_factor
+                )
+            else:
+                k = spherical_stiffness(tp.youngs_modulus_pa, d, l_eff)
+            ma, mb = mass[j - 1], mass[j]
+            m_eff = ma * mb / (ma + mb)
+            ia, ib = np.diag(inertia[j - 1]), np.diag(inertia[j])
+            i_eff = ia * ib / (ia + ib)
+        return k, critical_damping(k, m_eff, i_eff, tp.damping_ratio)
+
+    def set_segments(self, n: int, l0: float) -> None:
+        """Rebuild the chain as ``n`` segments with a bottom one of ``l0`` [m] (a re-mesh):
+        every per-body array is reallocated when ``n`` changes (the balloon's rows kept)."""
+        a = self.segment_arrays(n, l0)
+        bal = self.has_balloon
+        B = n + (1 if bal else 0)
+        if n != self.n_seg:
+            nb_old = self.n_seg
+            mass = np.zeros(B)
+            inertia = np.zeros((B, 3, 3))
+            madd = np.zeros((B, 3))
+            mask = np.zeros(B, dtype=bool)
+            mask[:n] = self.wind_mask[0]
+            if bal:
+                mass[n] = self.mass[nb_old]
+                inertia[n] = self.inertia[nb_old]
+                madd[n] = self.madd[nb_old]
+                mask[n] = self.wind_mask[nb_old]
+            self.mass, self.inertia, self.madd = mass, inertia, madd
+            self.diam = np.zeros(n)
+            self.jK = np.zeros((n, 6))
+            self.jC = np.zeros((n, 6))
+            self.wind_mask = mask
+            self._wind_mask_f = mask.astype(float)
+            self.n_seg = n
+            self.n_bodies = B
+            self.F = np.zeros((B, 6))
+            self.Rw = np.zeros((B, 3, 3))
+            self.Tw = np.zeros((B, 3))
+            self.jf = np.zeros((n, 3))
+            self.jt = np.zeros((n, 3))
+            self._still = None
+        self.seg_lengths = a['lengths']
+        self.diam[:] = a['diam']
+        self.mass[:n] = a['mass']
+        self.inertia[:n] = a['inertia']
+        self.madd[:n] = a['madd']
+        self.jK[:] = a['jK']
+        self.jC[:] = a['jC']
+        self.sp[K.SP_LBOT] = l0
+
+    def set_bottom(self, l0: float, rate: float) -> None:
+        """The bottom segment's length ``l0`` [m] and its rate [m/s] for the next step: seg
+        0's diameter, mass, inertia, added mass and the two joints at its ends, in place
+        (the arrays the integrator holds stay the same objects)."""
+        mat = self.material
+        assert mat is not None
+        tp = self.params.tether
+        n, L = self.n_seg, self.seg_length
+        s_top = (n - 1) * L
+        s_bot = s_top + l0
+        d = float(mat.diameter(0.5 * (s_top + s_bot)))
+        m = float(mat.mass_between(s_top, s_bot))
+        self.seg_lengths[0] = l0
+        self.diam[0] = d
+        self.mass[0] = m
+        i_tr = m * (3 * (d / 2) ** 2 + l0 * l0) / 12
+        self.inertia[0, 0, 0] = i_tr
+        self.inertia[0, 1, 1] = i_tr
+        self.inertia[0, 2, 2] = m * d * d / 8
+        ca = tp.added_mass_coefficient * self.params.environment.air_density_kg_m3
+        self.madd[0, 0] = self.madd[0, 1] = ca * m / tp.density_kg_m3
+        l_eff = 0.5 * (l0 + L)
+        for j, s_j in ((0, s_bot), (1, s_top)):
+            d_j = float(mat.diameter(s_j))
+            self.jK[j], self.jC[j] = self._joint(j, d_j, l_eff, self.mass, self.inertia)
+        self.sp[K.SP_LBOT] = l0
+        self.sp[K.SP_LBOT_RATE] = rate
+
+    def airborne_mass(self) -> float:
+        """Mass of the tether in the air [kg] (the segments' masses as the kernels use them)."""
+        return float(self.mass[: self.n_seg].sum())

@@ -8,12 +8,16 @@ segment and :func:`tether_sim.physics.kernels.potential_energy` sums their poten
 
 A segment is a cylinder of diameter ``D`` and length ``L`` whose body +z axis runs along
 it from the lower to the upper end. Forces are in the world frame (z up) [N].
+
+:class:`CableMaterial` is the cable as a material line (diameter and mass per material
+coordinate), which a winch (:mod:`tether_sim.physics.winch`) reels in and out.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from .rotations import dot, norm, scale, sub
@@ -129,3 +133,48 @@ def segment_potential(mass, diameter, length, air_density, gravity, dead_load, c
     """
     w = net_weight(mass, diameter, length, air_density, gravity)
     return w * centre[2] - dot(dead_load, centre) * length
+
+
+class CableMaterial:
+    """The tapered cable as a material line, ``sigma`` [m] from the confluence point.
+
+    Parameters
+    ----------
+    d_top, d_bottom : float
+        Diameters [m] at ``sigma = 0`` and ``sigma = length`` (linear between, held at the
+        end values outside).
+    length : float
+        The scenario's tether length [m] over which the taper runs.
+    density : float
+        Material density [kg/m^3].
+    """
+
+    def __init__(self, d_top: float, d_bottom: float, length: float, density: float) -> None:
+        self.d_top = float(d_top)
+        self.d_bottom = float(d_bottom)
+        self.length = float(length)
+        self.density = float(density)
+
+    def diameter(self, sigma: np.ndarray | float) -> np.ndarray:
+        s = np.clip(np.asarray(sigma, dtype=float), 0.0, self.length)
+        return self.d_top + (self.d_bottom - self.d_top) * s / self.length
+
+    def _cumulative(self, sigma: np.ndarray | float) -> np.ndarray:
+        """Mass [kg] of the material between 0 and ``sigma`` (exact for the linear taper)."""
+        s = np.asarray(sigma, dtype=float)
+        c = self.density * math.pi / 4.0
+        a, L = self.d_top, self.length
+        k = (self.d_bottom - self.d_top) / L
+        sc = np.clip(s, 0.0, L)
+        # integral of (a + k x)^2 from 0 to sc, then the held bottom diameter beyond L
+        inner = a * a * sc + a * k * sc * sc + k * k * sc**3 / 3.0
+        beyond = np.maximum(s - L, 0.0) * self.d_bottom**2
+        return c * (inner + beyond)
+
+    def mass_between(self, s0: np.ndarray | float, s1: np.ndarray | float) -> np.ndarray:
+        """Mass [kg] of the material between ``s0`` and ``s1``."""
+        return self._cumulative(s1) - self._cumulative(s0)
+
+    def line_density(self, sigma: float) -> float:
+        """Mass per length [kg/m] at ``sigma``."""
+        return float(self.density * math.pi / 4.0 * self.diameter(sigma) ** 2)
