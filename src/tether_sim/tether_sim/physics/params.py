@@ -189,7 +189,12 @@ class WinchParams:
 
     drum_radius_m: float = p('m', 0.0, 10.0, 'drum radius', lo_open=True, default=0.5)
     drum_inertia_kg_m2: float = p(
-        'kg m^2', 0.0, 1e6, 'drum and motor inertia about its axis', lo_open=True, default=20.0
+        'kg m^2',
+        0.0,
+        1e6,
+        'drum, gear and motor inertia about the drum axis',
+        lo_open=True,
+        default=250.0,
     )
     speed_time_constant_s: float = p(
         's', 0.0, 100.0, 'first-order speed loop time constant', lo_open=True, default=2.0

@@ -314,9 +314,13 @@ class WinchDrive:
 
     # ------------------------------------------------------------------------------
     def drum_tension(self, state: State | None = None) -> float:
-        """Line tension at the drum [N]: the magnitude of the anchor joint's force."""
-        jf, _, _ = self.system.joint_loads(self.integrator.state if state is None else state)
-        return float(np.linalg.norm(jf[0]))
+        """Line tension at the drum [N]: the anchor joint's force along the bottom segment
+        (negative when the rigid chain pushes on the anchor, which a cable cannot do: the
+        drum then sees no tension)."""
+        st = self.integrator.state if state is None else state
+        jf, _, _ = self.system.joint_loads(st)
+        axis = quat_to_matrix_np(st.q[0])[:, 2]
+        return float(jf[0] @ axis)
 
     def drum_mass(self) -> float:
         """Mass of the cable still on the drum [kg]."""
