@@ -31,6 +31,7 @@ setup(
     entry_points={
         'console_scripts': [
             'tether-gust = tether_msgs_bridge.gust_cli:main',
+            'tether-winch = tether_msgs_bridge.winch_cli:main',
             'tether-record = tether_msgs_bridge.recorder_node:main',
         ],
     },

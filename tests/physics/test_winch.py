@@ -249,8 +249,8 @@ def test_remesh_is_smooth_and_converges_with_the_remesh_step():
     acceleration stay small and shrink as the re-mesh step L = 100 m / N shrinks; the whole
     tension history converges to the finest run's. Measured (N = 20, 40, 80): tension
     jumps 0.35, 0.14, 0.075 N on 5-5.9 kN (0.03 N between steps without a re-mesh);
-    balloon acceleration jumps ~1e-5 m/s^2; largest tension difference to N = 160 about
-    7, 2, 0.6 N."""
+    balloon acceleration jumps ~1e-5 m/s^2; largest tension difference to N = 160: 8.1,
+    3.2, 1.0 N."""
     runs = {n: _pay_out_run(n) for n in (20, 40, 80, 160)}
     jumps_T, jumps_A, diffs = [], [], []
     T_ref = runs[160][0]

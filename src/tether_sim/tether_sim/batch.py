@@ -334,7 +334,7 @@ def _csv_row(sim: Simulation, sn: Snapshot, ref: np.ndarray | None, iters: int) 
     ]
     if sim.winch is not None:
         w = sim.winch.winch
-        row += [w.paid_out, w.speed, float(np.linalg.norm(sn.anchor_force)), sim.system.n_seg]
+        row += [w.paid_out, w.speed, anchor_axial_force(sn), sim.system.n_seg]
     return [f'{v:.6g}' if isinstance(v, float | np.floating) else v for v in row]
 
 

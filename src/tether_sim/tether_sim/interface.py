@@ -27,6 +27,7 @@ from pathlib import Path
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from tether_msgs_bridge import gust as G
+from tether_msgs_bridge import winch as W
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(
@@ -147,6 +148,29 @@ GUST_STATUS = Topic(
     'one answer per command (JSON, schema `tether_sim/gust_status` v1)',
 )
 
+#: The winch (scenarios with a ``winch`` section; :mod:`tether_msgs_bridge.winch`).
+WINCH_STATE = Topic(
+    W.STATE_TOPIC,
+    'sensor_msgs/msg/JointState',
+    SENSOR,
+    'joint `winch`: position = paid-out length [m] (unstretched, anchor to confluence), '
+    'velocity = line speed [m/s] (+ paying out), effort = line tension at the drum [N]; '
+    'with the state topics, only when the scenario has a winch',
+)
+WINCH_COMMAND = Topic(
+    W.COMMAND_TOPIC,
+    'sensor_msgs/msg/JointState',
+    W.COMMAND_QOS(),
+    'line-speed command: name empty or [`winch`], velocity [1 value, m/s, + paying out, '
+    '|v| <= winch.max_speed_m_s], position and effort empty; anything else is refused and '
+    'logged (only with a winch)',
+)
+WINCH_SERVICES = (
+    Service(W.BRAKE_SERVICE, 'std_srvs/srv/SetBool',
+            'true engages the brake (the drum holds whatever the load), false releases it '
+            '(only with a winch)'),
+)  # fmt: skip
+
 SIM_SERVICES = (
     Service('~/pause', 'std_srvs/srv/Trigger', 'hold the simulation'),
     Service('~/resume', 'std_srvs/srv/Trigger', 'go on from where it was held'),
@@ -177,8 +201,8 @@ SIM_CONTROL_SERVICES = (
 #: Per node: (role, endpoints) as the docs tables show them.
 NODES: dict[str, tuple[tuple[str, tuple[Topic, ...]], ...]] = {
     'sim_node': (
-        ('publishes', tuple(STATE_TOPICS.values())),
-        ('subscribes', (WIND,)),
+        ('publishes', (*STATE_TOPICS.values(), WINCH_STATE)),
+        ('subscribes', (WIND, WINCH_COMMAND)),
     ),
     'wind_node': (
         ('publishes', (WIND, GUST_STATUS)),
@@ -200,10 +224,12 @@ def available(topic: Topic) -> bool:
     return topic.needs is None or importlib.util.find_spec(topic.needs) is not None
 
 
-def recorded_topics() -> tuple[Topic, ...]:
+def recorded_topics(winch: bool = False) -> tuple[Topic, ...]:
     """The channels of a batch recording: every state topic whose message package is
-    installed (/tf and /tf_static with tf2_msgs), and the wind."""
-    return (*(t for t in STATE_TOPICS.values() if available(t)), WIND)
+    installed (/tf and /tf_static with tf2_msgs), the wind, and with ``winch`` the winch
+    state."""
+    extra = (WINCH_STATE,) if winch else ()
+    return (*(t for t in STATE_TOPICS.values() if available(t)), WIND, *extra)
 
 
 def _md_type(t: Topic) -> str:
@@ -229,7 +255,7 @@ def markdown_tables() -> str:
                 )
         lines.append('')
     lines += ['### Services of `sim_node`', '', '| service | type | effect |', '|---|---|---|']
-    for s in (*SIM_SERVICES, *SIM_CONTROL_SERVICES):
+    for s in (*SIM_SERVICES, *WINCH_SERVICES, *SIM_CONTROL_SERVICES):
         pkg, _, name = s.type.split('/')
         extra = f' (where `{s.needs}` is installed)' if s.needs else ''
         lines.append(f'| `{s.name}` | {pkg}/{name} | {s.doc}{extra} |')

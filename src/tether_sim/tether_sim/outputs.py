@@ -39,7 +39,7 @@ def balloon_reference(sim: Simulation) -> np.ndarray | None:
     """The calm-air equilibrium position of the balloon [m], or None without a balloon."""
     if not sim.system.has_balloon:
         return None
-    return sim.reference.r[sim.system.n_seg]
+    return sim.reference.r[-1]  # the last body; a winch may change N since
 
 
 def paper_axes(sn: Snapshot, reference: np.ndarray | None) -> np.ndarray | None:

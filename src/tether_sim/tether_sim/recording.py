@@ -30,6 +30,8 @@ from .interface import (
     GUST_COMMAND,
     GUST_STATUS,
     STATE_TOPICS,
+    WINCH_COMMAND,
+    WINCH_STATE,
     WIND,
     available,
     recorded_topics,
@@ -73,7 +75,7 @@ class RunRecorder:
         path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
         self.w = Ros2McapWriter(path, chunk_size=chunk_size, compression=compression)
-        for topic in recorded_topics():
+        for topic in recorded_topics(sim.winch is not None):
             self.w.add_topic(resolve(topic.name), topic.type, topic.qos)
         meta, scen = run_metadata(sim.scenario, 'batch')
         self.w.add_metadata('tether_sim', meta)
@@ -174,7 +176,8 @@ def live_recorder(context: Any, path: str | Path, sc: Scenario) -> Any:
     # subscribe up front to what the nodes will publish, so nothing from t = 0 on is
     # missed, and to the gust commands, which come from short-lived tools (tether-gust,
     # scripts; volatile, which matches any publisher)
-    for topic in (*STATE_TOPICS.values(), WIND, GUST_COMMAND, GUST_STATUS):
+    winch = (WINCH_STATE, WINCH_COMMAND) if sc.winch is not None else ()
+    for topic in (*STATE_TOPICS.values(), WIND, GUST_COMMAND, GUST_STATUS, *winch):
         if available(topic):
             rec.record_now(topic.name, topic.type, topic.qos)
     meta, scen = run_metadata(sc, 'live')

@@ -5,7 +5,11 @@ A thin rclpy ``Node`` around :class:`tether_sim.simulation.Simulation`: the sche
 messages come from :func:`tether_sim.telemetry.state_messages`. Its topics, their types
 and QoS are the table :data:`tether_sim.interface.STATE_TOPICS` (rendered in docs/ROS.md);
 it subscribes to the wind profile (:data:`tether_sim.interface.WIND`) and serves
-:data:`tether_sim.interface.SIM_SERVICES` (``~/pause``, ``~/resume``, ``~/reset``).
+:data:`tether_sim.interface.SIM_SERVICES` (``~/pause``, ``~/resume``, ``~/reset``). With a
+scenario winch it also publishes ``winch/state``, takes line-speed commands on
+``winch/command`` (validated by :func:`tether_msgs_bridge.winch.validate_command`: a
+refused command is logged with its reason and never reaches the physics) and serves
+``winch/set_brake``.
 """
 
 from __future__ import annotations
@@ -23,9 +27,10 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from tether_msgs_bridge import messages as M
+from tether_msgs_bridge import winch as W
 from tether_msgs_bridge.gust import MAX_WIND_SPEED_M_S
 
-from .interface import LATCHED, SIM_SERVICES, STATE_TOPICS, WIND
+from .interface import LATCHED, SIM_SERVICES, STATE_TOPICS, WINCH_COMMAND, WINCH_STATE, WIND
 from .node_util import describe as _desc
 from .node_util import spin_node
 from .outputs import max_tension
@@ -188,6 +193,20 @@ class SimulatorNode(Node):
                 lambda m: self.pacer.follow(M.stamp_to_sec(m.clock)),
                 STATE_TOPICS['/clock'].qos,
             )
+        self.winch_rejected = 0
+        self.last_winch_reject = ''
+        self._winch_events = 0
+        if self.sim.winch is not None:
+            from sensor_msgs.msg import JointState
+            from std_srvs.srv import SetBool
+
+            self.pubs[WINCH_STATE.name] = self.create_publisher(
+                JointState, WINCH_STATE.name, WINCH_STATE.qos
+            )
+            self.sub_winch = self.create_subscription(
+                JointState, WINCH_COMMAND.name, self._on_winch_command, WINCH_COMMAND.qos
+            )
+            self.create_service(SetBool, W.BRAKE_SERVICE, self._srv_brake)
         self.pub_diag = self.pubs['/diagnostics']
         pub_static = self.pubs.pop('/tf_static', None)
         if pub_static is not None:  # transient-local: late subscribers get it too
@@ -290,6 +309,48 @@ class SimulatorNode(Node):
             return
         self.wind.update(levels, self.sim.t)
 
+    def _on_winch_command(self, msg: Any) -> None:
+        wd = self.sim.winch
+        if wd is None:  # pragma: no cover - subscribed only with a winch
+            return
+        try:
+            u = W.validate_command(
+                msg.name, msg.position, msg.velocity, msg.effort, wd.params.max_speed_m_s
+            )
+            wd.winch.set_command(u)
+        except Exception as e:  # noqa: BLE001 - WinchCommandError, or anything malformed
+            self.winch_rejected += 1
+            self.last_winch_reject = str(e)
+            self.get_logger().warn(f'winch command rejected: {e}', throttle_duration_sec=2.0)
+            return
+        self.get_logger().info(
+            f'winch: line speed command {u:g} m/s at t = {self.sim.t:.2f} s',
+            throttle_duration_sec=2.0,
+        )
+
+    def _srv_brake(self, req: Any, res: Any) -> Any:
+        wd = self.sim.winch
+        if wd is None:  # pragma: no cover - served only with a winch
+            res.success, res.message = False, 'no winch'
+            return res
+        wd.winch.set_brake(bool(req.data))
+        res.success = True
+        res.message = (
+            f'brake {"engaged" if req.data else "released"} at t = {self.sim.t:.3f} s, '
+            f'paid out {wd.winch.paid_out:.3f} m'
+        )
+        self.get_logger().info(f'winch: {res.message}')
+        return res
+
+    def _report_winch_events(self) -> None:
+        wd = self.sim.winch
+        if wd is None:
+            return
+        events = wd.winch.events
+        for e in events[self._winch_events :]:
+            self.get_logger().warn(f'winch: {e.message} at t = {e.t:.2f} s ({e.kind})')
+        self._winch_events = len(events)
+
     # ------------------------------------------------------------------ control
     # One implementation of each action; the std_srvs/Trigger services and the
     # simulation_interfaces services (tether_sim.sim_control) both call these.
@@ -314,6 +375,7 @@ class SimulatorNode(Node):
             return False, f'reset failed: {e}'
         self.failure = None
         self.max_tension_seen = 0.0
+        self._winch_events = 0
         # the last wind table is from the old time line: stale until the next message
         self.wind.invalidate()
         self.pacer.reanchor(self.sim.t)
@@ -331,7 +393,7 @@ class SimulatorNode(Node):
             return False, f'steps must be in 1..{MAX_STEPS_PER_REQUEST}, got {steps}'
         for _ in range(steps):
             try:
-                self.sim.integrator.step()
+                self.sim.step()
             except SimulationError as e:
                 self._fail(e)
                 return False, str(e)
@@ -380,12 +442,14 @@ class SimulatorNode(Node):
             # so /clock, the wind node and the wind topic keep pace with simulated time
             while pacer.may_step(self.sim.t, stepped):
                 try:
-                    info = self.sim.integrator.step()
+                    info = self.sim.step()
                 except SimulationError as e:
                     self._fail(e)
                     break
                 self._iters_window.append(info.newton_iters)
                 stepped += 1
+            if stepped:
+                self._report_winch_events()
             if pacer.end_cycle(self.sim.t):
                 self.get_logger().warn(
                     f'cannot keep up with real_time_factor {self.rtf:g}: more than '
@@ -472,6 +536,20 @@ class SimulatorNode(Node):
             'last_wind_reject': self.last_wind_reject,
             'paused': self.paused,
         }
+        if self.sim.winch is not None:
+            w = self.sim.winch.winch
+            values.update(
+                {
+                    'winch_paid_out_m': w.paid_out,
+                    'winch_line_speed_m_s': w.speed,
+                    'winch_command_m_s': w.command,
+                    'winch_brake': w.brake,
+                    'winch_limit': w.at_limit or 'none',
+                    'winch_rejected': self.winch_rejected,
+                    'last_winch_reject': self.last_winch_reject,
+                    'n_segments': self.sim.system.n_seg,
+                }
+            )
         self._iters_window = []
         self._cycle_cpu = []
         if self.failure is not None:

@@ -14,9 +14,11 @@ from typing import Any
 import numpy as np
 
 from tether_msgs_bridge import messages as M
+from tether_msgs_bridge import winch as W
 
 from .interface import WIND  # noqa: F401 - re-exported for the wind node
 from .outputs import (
+    anchor_axial_force,
     balloon_reference,
     cable_tension_points,
     hull_outline,
@@ -98,6 +100,11 @@ def state_messages(
                 M.wrench_stamped(t, world, sn.balloon_tether_force, torque.sum(axis=0)),
             ),
         ]
+    if sim.winch is not None:
+        w = sim.winch.winch
+        # the tension at the drum: the anchor force along the cable, as the winch feels it
+        drum = anchor_axial_force(sn)
+        out.append(('winch/state', W.state_message(t, w.paid_out, w.speed, drum)))
     top = system.n_seg - 1
     children = [(f'{frame_prefix}confluence', pts[-1], st.q[top])]
     if sn.balloon_position is not None and sn.balloon_quaternion is not None:

@@ -206,7 +206,7 @@ class WinchParams:
     max_speed_m_s: float = p('m/s', 0.0, 100.0, 'largest line speed', lo_open=True, default=5.0)
     min_length_m: float = p(
         'm', 0.0, 1e5, 'shortest paid-out length (the bridle at the drum)', lo_open=True,
-        default=20.0,
+        default=50.0,
     )  # fmt: skip
     capacity_m: float = p(
         'm', 0.0, 1e5, 'cable the drum holds (paid out plus stored)', lo_open=True, default=1000.0

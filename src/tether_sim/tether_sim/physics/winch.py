@@ -141,7 +141,8 @@ class Winch:
                 f_motor = math.copysign(f_max, f_motor)
                 u1 = u0 + dt * (T - f_motor) / (m_d + dt * self.impedance)
             u1 = max(-pr.max_speed_m_s, min(pr.max_speed_m_s, u1))
-        l1 = self.paid_out + 0.5 * dt * (u0 + u1)
+        # a brake stops the drum at once: no half step at the old speed
+        l1 = self.paid_out if self.brake else self.paid_out + 0.5 * dt * (u0 + u1)
         if l1 < pr.min_length_m:
             l1, u1 = pr.min_length_m, 0.0
             self._event(t + dt, 'min_length', f'reeled in to the minimum length {l1:g} m')
