@@ -454,3 +454,43 @@ def test_replay_draws_each_instants_own_pose(tmp_path):
         translation = np.ravel(drawn[t]['Transform3D:translation'])
         # float32 in the view: 1 mm at 625 m (the old lag was up to 1.2 m)
         np.testing.assert_allclose(translation, pos, atol=1e-3, err_msg=f't = {t} ns')
+
+
+def test_batch_run_with_a_winch_writes_its_length_speed_and_tension(tmp_path):
+    """`tether-sim run` with a winch schedule: the CSV gains paid-out length, line speed,
+    drum tension and N; the summary a `winch` entry; the MCAP `winch/state`. The motor is
+    not torque-limited here, so the length is the first-order speed loop's exactly:
+    1 m/s from 1 s to 6 s with tau = 2 s pays out 5 - 2 (1 - e^-2.5) m by 6 s and
+    (1 - e^-2.5) 2 (1 - e^-2) m more by 10 s, 4.7518 m in all."""
+    from tether_sim.batch import WINCH_COLUMNS, run_batch
+    from tether_sim.scenario import load
+
+    sc = load(
+        'case_b',
+        [
+            'system.tether.length_m=100',
+            'system.tether.n_segments=20',
+            'initial_state=static',
+            'winch.schedule=[{t_start_s: 1.0, t_end_s: 6.0, speed_m_s: 1.0}]',
+        ],
+    )
+    rec = tmp_path / 'w.mcap'
+    summary = run_batch(sc, tmp_path, duration_s=10.0, progress=None, record=rec)
+    u6 = 1.0 - np.exp(-2.5)
+    expected = 100.0 + (5.0 - 2.0 * u6) + u6 * 2.0 * (1.0 - np.exp(-2.0))
+    w = summary['winch']
+    assert w['paid_out_m'] == pytest.approx(expected, abs=1e-3)
+    assert w['events'] == [] and w['remeshes'] == 1  # L = 5 m: seg 0 splits at 7.5 m
+    with (tmp_path / 'timeseries.csv').open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert set(WINCH_COLUMNS) <= set(rows[0])
+    last = rows[-1]
+    assert float(last['paid_out_m']) == pytest.approx(w['paid_out_m'], rel=1e-5)
+    assert float(last['drum_tension_n']) > 1000.0
+    msgs = by_topic(mcap_ros2_messages(rec))
+    states = msgs['/winch/state']
+    assert len(states) >= 100
+    final = states[-1][1]
+    assert list(final.name) == ['winch']
+    assert final.position[0] == pytest.approx(w['paid_out_m'], rel=1e-9)
+    assert final.effort[0] == pytest.approx(float(last['drum_tension_n']), rel=1e-5)

@@ -520,10 +520,13 @@ class System:
         )
         self.set_segments(self.n_seg, float(self.seg_lengths[0]))
 
-    def segment_arrays(self, n: int, l0: float) -> dict[str, np.ndarray]:
+    def segment_arrays(
+        self, n: int, l0: float, joints: int | None = None
+    ) -> dict[str, np.ndarray]:
         """Per-segment and per-joint arrays of a chain of ``n`` segments whose bottom one
         is ``l0`` [m] long (the others ``L``), from the material: ``lengths``, ``diam``,
-        ``mass``, ``inertia``, ``madd`` (n rows) and ``jK``, ``jC`` (n joints)."""
+        ``mass``, ``inertia``, ``madd`` (n rows) and ``jK``, ``jC`` (n joints, or only the
+        first ``joints``)."""
         mat = self.material
         assert mat is not None
         tp = self.params.tether
@@ -549,9 +552,10 @@ class System:
         d_joint = mat.diameter(s_bot)
         l_eff = np.full(n, L)
         l_eff[0] = l_eff[1] = 0.5 * (l0 + L)
-        jK = np.zeros((n, 6))
-        jC = np.zeros((n, 6))
-        for j in range(n):
+        nj = n if joints is None else joints
+        jK = np.zeros((nj, 6))
+        jC = np.zeros((nj, 6))
+        for j in range(nj):
             jK[j], jC[j] = self._joint(j, d_joint[j], l_eff[j], mass, inertia)
         return {
             'lengths': lengths,

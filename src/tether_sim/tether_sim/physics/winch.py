@@ -120,8 +120,9 @@ class Winch:
         pr = self.params
         T = max(float(tension_n), 0.0)
         self.tension = T
-        if not self.external:
-            self.command = max(-pr.max_speed_m_s, min(pr.max_speed_m_s, pr.scheduled_speed(t)))
+        if not self.external:  # the schedule at the step's middle: no round-off at its edges
+            u_s = pr.scheduled_speed(t + 0.5 * dt)
+            self.command = max(-pr.max_speed_m_s, min(pr.max_speed_m_s, u_s))
         u0 = self.speed
         if self.brake:
             u1 = 0.0
@@ -346,7 +347,8 @@ class WinchDrive:
             raise SimulationError(integ.t, 'winch', f'bottom segment length {l0_next:.3g} m')
         self._l0_prev = float(s.seg_lengths[0])
         self._rate_prev = float(s.sp[K.SP_LBOT_RATE])
-        s.set_bottom(l0_next, u1)
+        if l0_next != self._l0_prev or u1 != self._rate_prev:  # a held drum changes nothing
+            s.set_bottom(l0_next, u1)
         return integ.step()
 
     def _remesh(self, k_old: int, new_len: np.ndarray, new_len_prev: np.ndarray) -> None:
@@ -363,8 +365,8 @@ class WinchDrive:
         rate = float(s.sp[K.SP_LBOT_RATE])
 
         def group(st: State, lo: np.ndarray, ln: np.ndarray, u: float) -> State:
-            a = s.segment_arrays(n_new, float(ln[0]))
             nb = k_new + 1
+            a = s.segment_arrays(n_new, float(ln[0]), joints=nb)
             rn, qn, vn, wn = remesh_bottom(
                 st.r, st.q, st.v, st.w, lo, ln, u, a['jK'][:nb], a['jC'][:nb], ref, L
             )
