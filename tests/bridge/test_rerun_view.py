@@ -571,3 +571,36 @@ def test_served_grpc_server_listens_on_loopback_only(tmp_path: Path) -> None:
     finally:
         view.close()
     _wait_for(lambda: not _listen_addresses(port))
+
+
+def test_winch_plots_follow_the_frames_and_have_their_own_view(tmp_path: Path) -> None:
+    """With ``winch=True`` the layout gains a winch plot and the frames' paid-out length
+    and line speed are logged at their sim_time; frames without a winch log none."""
+    import dataclasses
+
+    frames = [
+        dataclasses.replace(f, winch_length_m=600.0 + 0.5 * k, winch_speed_m_s=0.5)
+        for k, f in enumerate(FRAMES)
+    ]
+    path = tmp_path / 'winch.rrd'
+    record(path, frames, winch=True, series_flush_s=0.0)
+    rec = read_rrd(path)
+    got = {ns: c['Scalars:scalars'] for ns, c in rec.temporal['plots/winch/paid_out'].items()}
+    assert got == {stamp(k): [600.0 + 0.5 * k] for k in range(N_FRAMES)}
+    assert rec.static['plots/winch/line_speed']['SeriesLines:names'] == ['line speed [m/s]']
+    for winch, expected in ((True, 5), (False, 4)):
+        view = RerunView('t', 'save', path=tmp_path / f'b{winch}.rrd', winch=winch)
+        try:
+            plots = view.blueprint().root_container.contents[1].contents
+            origins = [str(v.origin) for v in plots]
+        finally:
+            view.close()
+        assert len(origins) == expected and ('plots/winch' in origins) == winch
+    plain = read_rrd(_saved_plain(tmp_path))
+    assert 'plots/winch/paid_out' not in plain.temporal
+
+
+def _saved_plain(tmp_path: Path) -> Path:
+    path = tmp_path / 'plain.rrd'
+    record(path, series_flush_s=0.0)
+    return path

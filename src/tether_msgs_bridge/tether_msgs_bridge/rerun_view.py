@@ -23,6 +23,7 @@ Entity tree (paths mirror frames; ``world`` is the ROS world frame, REP 103, z u
     plots/attitude/{pitch,yaw,roll}             Scalars [deg] (paper: pitch nose-up positive)
     plots/tension/{anchor,max,limit}            Scalars [N]
     plots/performance/real_time_factor          Scalars [-]
+    plots/winch/{paid_out,line_speed}           Scalars [m], [m/s] (runs with a winch)
 
 Every frame is logged on the ``sim_time`` timeline (a duration: simulation seconds, rounded
 to integer nanoseconds); the geometry also carries rerun's own ``log_time`` (wall clock).
@@ -180,6 +181,8 @@ SERIES = (
     ('plots/tension/max', 'max_tension_n'),
     ('plots/tension/limit', None),  # the view's tension_limit_n
     ('plots/performance/real_time_factor', 'real_time_factor'),
+    ('plots/winch/paid_out', 'winch_length_m'),
+    ('plots/winch/line_speed', 'winch_speed_m_s'),
 )
 
 
@@ -274,6 +277,8 @@ class VizFrame:
         Tension at the anchor and the largest along the cable [N].
     real_time_factor : float
         Simulated seconds per wall-clock second.
+    winch_length_m, winch_speed_m_s : float
+        Paid-out length [m] and line speed [m/s, + paying out] of a winch, if any.
     """
 
     t: float
@@ -293,6 +298,8 @@ class VizFrame:
     anchor_tension_n: float | None = None
     max_tension_n: float | None = None
     real_time_factor: float | None = None
+    winch_length_m: float | None = None
+    winch_speed_m_s: float | None = None
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.t):
@@ -437,6 +444,7 @@ class RerunView:
         viewer_args: Sequence[str] = (),
         series_flush_s: float = 0.1,
         recording_id: str | None = None,
+        winch: bool = False,
     ) -> None:
         if mode not in ('spawn', 'connect', 'save', 'serve'):
             raise ValueError(f"mode must be 'spawn', 'connect', 'save' or 'serve', got {mode!r}")
@@ -460,6 +468,7 @@ class RerunView:
         self.wind_scale_m_per_m_s = float(wind_scale_m_per_m_s)
         self.wind_mast_offset_m = float(wind_mast_offset_m)
         self.scene_size_m = float(scene_size_m)
+        self.winch = bool(winch)  # a fifth plot: the winch's length and line speed
         self.anchor = np.zeros(3)
         #: Where viewers connect: the gRPC URL ('spawn', 'connect', 'serve') or the file path.
         self.url: str
@@ -524,7 +533,8 @@ class RerunView:
         self.viewer_process = proc
 
     def blueprint(self) -> rrb.Blueprint:
-        """Layout: the 3-D scene on the left, four stacked time-series plots on the right."""
+        """Layout: the 3-D scene on the left, four stacked time-series plots on the right
+        (five with a winch)."""
         s = self.scene_size_m
         scene = rrb.Spatial3DView(
             origin='world',
@@ -536,12 +546,15 @@ class RerunView:
                 eye_up=(0.0, 0.0, 1.0),
             ),
         )
-        plots = rrb.Vertical(
+        views = [
             rrb.TimeSeriesView(origin='plots/tension', name='tension [N]'),
             rrb.TimeSeriesView(origin='plots/balloon', name='balloon displacement [m]'),
             rrb.TimeSeriesView(origin='plots/attitude', name='attitude [deg]'),
             rrb.TimeSeriesView(origin='plots/performance', name='real-time factor'),
-        )
+        ]
+        if self.winch:
+            views.insert(1, rrb.TimeSeriesView(origin='plots/winch', name='winch [m], [m/s]'))
+        plots = rrb.Vertical(*views)
         return rrb.Blueprint(
             rrb.Horizontal(scene, plots, column_shares=[3, 2]),
             rrb.TimePanel(timeline='sim_time', state='collapsed'),
@@ -594,6 +607,8 @@ class RerunView:
             'plots/tension/max': ('max along cable', (40, 40, 40)),
             'plots/tension/limit': (f'limit {self.tension_limit_n / 1000:g} kN', (255, 0, 0)),
             'plots/performance/real_time_factor': ('real-time factor', (44, 160, 44)),
+            'plots/winch/paid_out': ('paid out [m]', (31, 119, 180)),
+            'plots/winch/line_speed': ('line speed [m/s]', (255, 127, 14)),
         }
         for entity, (name, color) in series.items():
             rec.log(entity, rr.SeriesLines(names=name, colors=color), static=True)

@@ -251,6 +251,11 @@ def _frame(
     bw = latest.get('/tether/balloon_wrench')
     if bw is not None:
         kw['balloon_force'] = _vec(bw.wrench.force)
+    winch = latest.get('/winch/state')
+    if winch is not None and len(winch.position) == 1 and len(winch.velocity) == 1:
+        kw.update(
+            winch_length_m=float(winch.position[0]), winch_speed_m_s=float(winch.velocity[0])
+        )
     diag = latest.get('/diagnostics')
     if diag is not None:
         for s in diag.status:

@@ -61,6 +61,8 @@ def viz_frame(
         anchor_tension_n=float(np.linalg.norm(sn.anchor_force)),
         max_tension_n=float(tension.max()),
         real_time_factor=real_time_factor,
+        winch_length_m=None if sim.winch is None else sim.winch.winch.paid_out,
+        winch_speed_m_s=None if sim.winch is None else sim.winch.winch.speed,
     )
 
 
@@ -70,6 +72,7 @@ def view_options(sc: Scenario) -> dict[str, Any]:
         'tension_limit_n': sc.system.tether.tensile_limit_n,
         'scene_size_m': sc.system.tether.length_m,
         'hull_semi_axes_m': hull_semi_axes(sc.system.balloon),
+        'winch': sc.winch is not None,
     }
 
 
