@@ -32,6 +32,7 @@ system:
     added_mass_coefficient: 1.0    # sigma_t ~ 1 (Table 1), times the displaced air
     tensile_limit_n: 13800.0       # Fig. 10
     anchor: spherical              # ball joint to the ground (Sec. 2)
+    axial_model: bilateral         # bilateral (paper) | tension_only (slack joints do not push)
   balloon:
     mass_kg: 1770.0                # Table 3
     volume_m3: 1800.0

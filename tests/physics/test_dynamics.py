@@ -127,10 +127,12 @@ def test_spinning_balloon_energy_with_added_mass():
     assert gains['paper'] < 0.5, gains  # the anisotropic model's known, bounded error
 
 
-def test_forces_are_the_gradient_of_the_potential():
+@pytest.mark.parametrize('axial_model', ['bilateral', 'tension_only'])
+def test_forces_are_the_gradient_of_the_potential(axial_model):
     # With damping, drag and velocities zero every force is conservative: F = -dV/dx,
     # torque = -dV/dtheta (body-frame rotation). Checks bushings (incl. the exact SO(3)
-    # torque), anchor, bridle, gravity, buoyancy and ground against finite differences.
+    # torque), anchor, bridle, gravity, buoyancy and ground against finite differences;
+    # with the tension-only axial model, some joints below are compressed (slack).
     sc = scenario(
         'paper_system',
         'system.tether.n_segments=6',
@@ -138,6 +140,7 @@ def test_forces_are_the_gradient_of_the_potential():
         'system.bridle.line_damping_ratio=0',
         'system.tether.length_m=60',
         'system.environment.ground.damping_pa_s_per_m=0',
+        f'system.tether.axial_model={axial_model}',
     )
     s = build_system(sc)
     rng = np.random.default_rng(3)
@@ -147,6 +150,11 @@ def test_forces_are_the_gradient_of_the_potential():
     for b in range(s.n_bodies):
         st.q[b] = quat_mul(st.q[b], quat_exp(tuple(rng.normal(scale=0.05, size=3))))
     F = s.forces(st, 0.0)
+    jf = s.joint_loads(st)[0]
+    if axial_model == 'tension_only':  # the state has slack joints and taut ones
+        assert (jf[1:, 2] == 0.0).sum() >= 1 and (jf[1:, 2] > 0.0).sum() >= 1, jf[:, 2]
+    else:
+        assert (jf[1:, 2] < 0.0).sum() >= 1, jf[:, 2]
     h = 1e-4  # central differences; smaller h drowns in the round-off of a 1e6 J potential
     for b in range(s.n_bodies):
         for k in range(6):
@@ -251,3 +259,64 @@ def test_divergence_is_reported_with_time_and_body():
     assert 'simulation failed at t = ' in msg
     assert any(w in msg for w in ('balloon', 'segment', 'Newton')), msg
     assert 0 < ei.value.t < 30
+
+
+def _released_rod(axial_model: str) -> tuple[System, BDF2Integrator]:
+    # Four 2.5 m segments standing on a clamped anchor, no gravity, air or damping, each
+    # joint stretched by 50 N worth and released: an axial vibration (period ~0.11 s).
+    sc = scenario(
+        'cantilever_100m',
+        'system.tether.length_m=10',
+        'system.tether.n_segments=4',
+        'system.tether.damping_ratio=0',
+        'system.tether.youngs_modulus_pa=3e7',
+        'system.environment.distributed_load_n_per_m=[0, 0, 0]',
+        'system.environment.tip_load_n=[0, 0, 0]',
+        f'system.tether.axial_model={axial_model}',
+    )
+    s = build_system(sc)
+    st = s.straight_state()
+    for b in range(s.n_bodies):
+        st.r[b, 2] += b * 50.0 / s.jK[1, 2]
+    return s, BDF2Integrator(s, st, 2e-3, atol_lin=1e-9, atol_ang=1e-9, rtol=1e-12)
+
+
+def test_tension_only_joints_never_push_and_the_bilateral_ones_do():
+    lowest, slack_steps, loss = {}, {}, {}
+    for model in ('bilateral', 'tension_only'):
+        s, integ = _released_rod(model)
+        e0 = s.kinetic_energy(integ.state) + s.potential_energy(integ.state)
+        lowest[model], slack_steps[model] = math.inf, 0
+        for _ in range(1500):  # 3 s, ~27 periods
+            integ.step()
+            axial = s.joint_loads(integ.state)[0][1:, 2]
+            lowest[model] = min(lowest[model], float(axial.min()))
+            slack_steps[model] += int((axial == 0.0).any())
+        e1 = s.kinetic_energy(integ.state) + s.potential_energy(integ.state)
+        loss[model] = (e0 - e1) / e0
+    assert lowest['bilateral'] < -25.0, lowest  # the spring pushes back in compression
+    assert lowest['tension_only'] == 0.0, lowest  # a slack joint carries nothing ...
+    assert slack_steps['tension_only'] > 100, slack_steps  # ... and joints do go slack
+    # the one-sided spring is conservative (its potential is the force's): energy is only
+    # lost to the integrator's dissipation, never gained (measured 1.6 % and 9.8 %)
+    assert 0.0 < loss['tension_only'] < 0.05, loss
+    assert 0.0 < loss['bilateral'] < 0.2, loss
+
+
+def test_tension_only_changes_nothing_on_a_taut_tether():
+    # case_c's tether stays taut (every joint stretched), so both axial models must give
+    # the same run: the same equations, from initial states that differ only within the
+    # static solver's tolerance (its iterations from a straight cable pass through slack
+    # states; measured 4.9e-6 m at t = 0, 4.4e-6 m at the balloon after 8 s)
+    runs = {}
+    for model in ('bilateral', 'tension_only'):
+        sim = Simulation(
+            scenario('case_c', 'system.tether.n_segments=40', f'system.tether.axial_model={model}')
+        )
+        low = math.inf
+        for _ in range(800):  # 8 s: the gust's ramp and the first swing
+            sim.step()
+            low = min(low, float(sim.system.joint_loads(sim.state)[0][1:, 2].min()))
+        runs[model] = (low, sim.snapshot().balloon_position)
+    assert runs['bilateral'][0] > 0.0, runs  # taut throughout
+    np.testing.assert_allclose(runs['bilateral'][1], runs['tension_only'][1], rtol=0, atol=2e-5)

@@ -116,11 +116,16 @@ def joint_deflection(Ra, qa, ra, sa, Rb, qb, rb, sb):
 
 
 @njit(cache=True, inline='always')
-def joint_wrench(Ra, qa, ra, va, wa_w, sa, Rb, qb, rb, vb, wb_w, sb, K, C):
+def joint_wrench(Ra, qa, ra, va, wa_w, sa, Rb, qb, rb, vb, wb_w, sb, K, C, tension_only):
     """Wrench of a bushing between a lower body ``a`` and an upper body ``b``, Eq. 9-13.
 
     .. math:: f = K_t d + C_t \\dot d, \\qquad
               t = J_r^{-1}(\\phi) K_r \\phi + C_r (\\omega_b - \\omega_a)
+
+    With ``tension_only`` the axial spring acts only while the joint is stretched
+    (``d[2] > 0``): a slack cable carries no elastic axial force, as MoorDyn's lines. The
+    axial damper acts either way, as in MoorDyn, so the force stays continuous; with no
+    damping the joint never pushes.
 
     The relative displacement ``d`` of the joint points and the relative rotation
     ``phi = log(R_a^T R_b)`` are taken in the frame of ``a`` (:func:`joint_deflection`).
@@ -140,6 +145,8 @@ def joint_wrench(Ra, qa, ra, va, wa_w, sa, Rb, qb, rb, vb, wb_w, sb, K, C):
         Angular velocities [rad/s], world frame.
     K, C : tuples (6,)
         Stiffness [N/m, N m/rad] and damping [N s/m, N m s/rad], joint (= ``a``) frame.
+    tension_only : bool
+        True: no axial spring force in compression (the ``tension_only`` axial model).
 
     Returns
     -------
@@ -156,7 +163,10 @@ def joint_wrench(Ra, qa, ra, va, wa_w, sa, Rb, qb, rb, vb, wb_w, sb, K, C):
     arm_b = sub(Pb, rb)
     vrel_w = sub(add(vb, cross(wb_w, arm_b)), add(va, cross(wa_w, arm_a)))
     dd = rot_t(Ra, vrel_w)
-    f = (K[0] * d[0] + C[0] * dd[0], K[1] * d[1] + C[1] * dd[1], K[2] * d[2] + C[2] * dd[2])
+    fa = K[2] * d[2] + C[2] * dd[2]
+    if tension_only and d[2] <= 0.0:
+        fa = C[2] * dd[2]
+    f = (K[0] * d[0] + C[0] * dd[0], K[1] * d[1] + C[1] * dd[1], fa)
     wr = rot_t(Ra, sub(wb_w, wa_w))
     ts = right_jacobian_inv_apply(phi, (K[3] * phi[0], K[4] * phi[1], K[5] * phi[2]))
     t = (ts[0] + C[3] * wr[0], ts[1] + C[4] * wr[1], ts[2] + C[5] * wr[2])
@@ -166,12 +176,16 @@ def joint_wrench(Ra, qa, ra, va, wa_w, sa, Rb, qb, rb, vb, wb_w, sb, K, C):
 
 
 @njit(cache=True, inline='always')
-def joint_potential(d, phi, K):
+def joint_potential(d, phi, K, tension_only):
     """Elastic energy of a bushing [J]: ``(d^T K_t d + phi^T K_r phi) / 2``.
 
-    ``d``, ``phi`` from :func:`joint_deflection`, ``K`` as in :func:`joint_wrench`.
+    ``d``, ``phi`` from :func:`joint_deflection`, ``K`` and ``tension_only`` as in
+    :func:`joint_wrench` (a slack joint stores no axial energy).
     """
     E = 0.0
     for k in range(3):
+        if k == 2 and tension_only and d[2] <= 0.0:
+            E += 0.5 * K[3 + k] * phi[k] * phi[k]
+            continue
         E += 0.5 * K[k] * d[k] * d[k] + 0.5 * K[3 + k] * phi[k] * phi[k]
     return E

@@ -90,7 +90,8 @@ SP_CB_OFF = 24  # 3 values: centre of buoyancy in the body frame [m]
 SP_DIST = 27  # 3 values: distributed dead load [N/m], world
 SP_TIP = 30  # 3 values: tip dead load [N], world (no balloon)
 SP_LATERAL = 33  # 1.0: side force and yaw moment mirrored from the lift and pitch fits
-SP_SIZE = 34
+SP_TENSION_ONLY = 34  # 1.0: joints j1 .. j{N-1} carry no axial spring force when slack
+SP_SIZE = 35
 
 # Indices into the aerodynamic diagnostics vector ``aux``.
 AUX_ALPHA_DEG = 0  # angle of attack used by the fits (after clamping) [deg]
@@ -152,6 +153,7 @@ def forces(
     mu = sp[SP_MU]
     veps = sp[SP_VEPS]
     zero = (0.0, 0.0, 0.0)
+    slack = sp[SP_TENSION_ONLY] > 0.0
 
     # --- the chain, in one pass from the anchor up: at segment j its own loads (weight,
     # buoyancy of displaced air, drag, dead loads, ground) and joint j below it, which
@@ -175,7 +177,21 @@ def forces(
             contact_force(D, L, rb[2], vb, kb, cbg, mu, veps),
         )
         f, t, f_w, ta_w, tb_w = joint_wrench(
-            Ra, qa, ra, va, wa, sa, Rb, qb, rb, vb, wb, bot, row6(jK, j), row6(jC, j)
+            Ra,
+            qa,
+            ra,
+            va,
+            wa,
+            sa,
+            Rb,
+            qb,
+            rb,
+            vb,
+            wb,
+            bot,
+            row6(jK, j),
+            row6(jC, j),
+            slack and j > 0,
         )
         set_row3(jf, j, f)
         set_row3(jt, j, t)
@@ -507,7 +523,7 @@ def potential_energy(r, q, n_seg, sp, diam, mass, jK, att, l0, lk):
         Rb = quat_matrix(qb)
         rb = row3(r, j)
         d, phi, _ = joint_deflection(Ra, qa, ra, sa, Rb, qb, rb, bot)
-        E += joint_potential(d, phi, row6(jK, j))
+        E += joint_potential(d, phi, row6(jK, j), sp[SP_TENSION_ONLY] > 0.0 and j > 0)
         Ra, qa, ra, sa = Rb, qb, rb, top
     Pc = add(ra, rot(Ra, top))
     if sp[SP_HAS_BALLOON] > 0.0:

@@ -70,6 +70,13 @@ class TetherParams:
     anchor: Literal['spherical', 'clamped'] = p(
         '-', doc="ground joint: 'spherical' (free rotation) or 'clamped' (cantilever)"
     )
+    axial_model: Literal['bilateral', 'tension_only'] = p(
+        '-',
+        doc="joints' axial spring: 'bilateral' (the paper's: pushes when compressed) or "
+        "'tension_only' (no spring force when slack, as MoorDyn's lines; the anchor stays "
+        'bilateral)',
+        default='bilateral',
+    )
 
 
 @dataclass(frozen=True)

@@ -197,6 +197,7 @@ class System:
         sp[K.SP_G] = env.gravity_m_s2
         sp[K.SP_CDT] = tp.drag_coefficient
         sp[K.SP_CFT] = tp.tangential_drag_coefficient
+        sp[K.SP_TENSION_ONLY] = 1.0 if tp.axial_model == 'tension_only' else 0.0
         gp = env.ground
         sp[K.SP_KB] = gp.stiffness_pa_per_m
         sp[K.SP_CB] = gp.damping_pa_s_per_m
