@@ -20,8 +20,10 @@ from pathlib import Path
 from typing import Any, Protocol, TextIO
 
 import numpy as np
+from numba import njit
 
 from . import __version__
+from . import outputs as _outputs
 from .outputs import (
     LOAD_EXTREMES_SIZE,
     anchor_axial_force,
@@ -33,7 +35,10 @@ from .outputs import (
     paper_displacement,
     top_tension,
 )
+from .physics import rotations as _rotations
+from .physics import system as _system
 from .physics.errors import SimulationError
+from .physics.jit_cache import flush_if_sources_changed
 from .physics.statics import solve_static
 from .physics.system import Snapshot, System, paper_angles_deg
 from .physics.wind import CalmAir
@@ -128,32 +133,111 @@ def check_rerun_target(rerun: str | None, force: bool) -> None:
 
 
 # ------------------------------------------------------------------------------------------
+# The accumulator of :class:`RunStats`: for each streamed statistic ``[n, total, lo, hi]``,
+# for each range ``[lo, hi]``, then the steps over the tensile limit and the largest
+# tension of the last instant added.
+STAT_NAMES = ('x', 'y', 'pitch', 'yaw', 'roll', 'anchor', 'anchor_axial', 'altitude')
+RANGE_NAMES = ('axial', 'shear', 'torque_x', 'torque_y', 'torque_z', 'bridle')
+_RANGES = 4 * len(STAT_NAMES)
+_OVER = _RANGES + 2 * len(RANGE_NAMES)
+_LAST = _OVER + 1
+ACC_SIZE = _LAST + 1
+
+
+def _new_accumulator() -> np.ndarray:
+    acc = np.zeros(ACC_SIZE)
+    for i in range(len(STAT_NAMES)):
+        acc[4 * i + 2], acc[4 * i + 3] = math.inf, -math.inf
+    for i in range(len(RANGE_NAMES)):
+        acc[_RANGES + 2 * i], acc[_RANGES + 2 * i + 1] = math.inf, -math.inf
+    return acc
+
+
+@njit(cache=True, inline='always')
+def _add_value(acc: np.ndarray, i: int, a: float) -> None:
+    acc[4 * i] += 1.0
+    acc[4 * i + 1] += a
+    acc[4 * i + 2] = min(acc[4 * i + 2], a)
+    acc[4 * i + 3] = max(acc[4 * i + 3], a)
+
+
+@njit(cache=True, inline='always')
+def _add_range(acc: np.ndarray, i: int, lo: float, hi: float) -> None:
+    k = _RANGES + 2 * i
+    acc[k] = min(acc[k], lo)
+    acc[k + 1] = max(acc[k + 1], hi)
+
+
+@njit(cache=True)
+def _accumulate(
+    acc: np.ndarray,
+    ext: np.ndarray,
+    jf: np.ndarray,
+    jt: np.ndarray,
+    bt: np.ndarray,
+    q0: np.ndarray,
+    balloon: bool,
+    rn: np.ndarray,
+    qn: np.ndarray,
+    ref: np.ndarray,
+    limit: float,
+) -> None:
+    """Add one instant to ``acc``: the joint loads ``jf``, ``jt`` and line tensions ``bt``
+    (``ext`` a work array for their ranges), the first segment's quaternion ``q0`` and,
+    with ``balloon``, the balloon's position ``rn`` and quaternion ``qn`` against the
+    calm-air reference ``ref``. One compiled pass per step (a batch run calls it at every
+    step), with the definitions of :mod:`tether_sim.outputs`."""
+    load_extremes(jf, jt, bt, ext)
+    for i in range(5):  # axial, shear, torque x, y, z
+        _add_range(acc, i, ext[2 * i], ext[2 * i + 1])
+    # the anchor force: joint j0's frame is the world frame
+    _add_value(acc, 5, math.sqrt(jf[0, 0] ** 2 + jf[0, 1] ** 2 + jf[0, 2] ** 2))
+    acc[_LAST] = ext[10]
+    if ext[10] > limit:
+        acc[_OVER] += 1.0
+    _add_value(acc, 6, axial_component(jf[0], q0))
+    if balloon:
+        if bt.shape[0] > 0:
+            _add_range(acc, 5, ext[11], ext[12])
+        x, y = paper_displacement(rn, ref)
+        pitch, yaw, roll = paper_angles_deg(qn)
+        _add_value(acc, 0, x)
+        _add_value(acc, 1, y)
+        _add_value(acc, 2, pitch)
+        _add_value(acc, 3, yaw)
+        _add_value(acc, 4, roll)
+        _add_value(acc, 7, rn[2])
+
+
+# numba keys the cached _accumulate on this file alone, yet compiles the definitions of
+# outputs.py and of the physics' system.py and rotations.py into it (physics/jit_cache.py)
+flush_if_sources_changed([sys.modules[__name__], _outputs, _system, _rotations])
+
+
 class Stat:
-    """Streaming minimum, maximum, largest magnitude and mean of a series (O(1) memory)."""
+    """Minimum, maximum, largest magnitude and mean of a streamed series: a view of one
+    statistic of a :class:`RunStats` accumulator."""
 
-    __slots__ = ('n', 'total', 'lo', 'hi')
+    __slots__ = ('_acc', '_i')
 
-    def __init__(self) -> None:
-        self.n = 0
-        self.total = 0.0
-        self.lo = math.inf
-        self.hi = -math.inf
+    def __init__(self, acc: np.ndarray, index: int) -> None:
+        self._acc, self._i = acc, 4 * index
 
-    def add(self, a: np.ndarray | float) -> None:
-        """Add one value, or every element of an array (the mean counts each element)."""
-        if isinstance(a, float):  # one value: the same sums without numpy's overhead
-            self.lo = min(self.lo, a)
-            self.hi = max(self.hi, a)
-            self.n += 1
-            self.total += a
-            return
-        arr = np.asarray(a, dtype=float)
-        if arr.size == 0:
-            return
-        self.lo = min(self.lo, float(arr.min()))
-        self.hi = max(self.hi, float(arr.max()))
-        self.n += arr.size
-        self.total += float(arr.sum())
+    @property
+    def n(self) -> int:
+        return int(self._acc[self._i])
+
+    @property
+    def total(self) -> float:
+        return float(self._acc[self._i + 1])
+
+    @property
+    def lo(self) -> float:
+        return float(self._acc[self._i + 2])
+
+    @property
+    def hi(self) -> float:
+        return float(self._acc[self._i + 3])
 
     @property
     def mean(self) -> float | None:
@@ -168,18 +252,21 @@ class Stat:
 
 
 class Extremes:
-    """Streaming minimum and maximum of a series of arrays (O(1) memory): the quantities
-    of which a run reports only the range."""
+    """Minimum and maximum of a streamed series of arrays (the quantities of which a run
+    reports only the range): a view of one range of a :class:`RunStats` accumulator."""
 
-    __slots__ = ('lo', 'hi')
+    __slots__ = ('_acc', '_i')
 
-    def __init__(self) -> None:
-        self.lo = math.inf
-        self.hi = -math.inf
+    def __init__(self, acc: np.ndarray, index: int) -> None:
+        self._acc, self._i = acc, _RANGES + 2 * index
 
-    def add(self, lo: float, hi: float) -> None:
-        self.lo = min(self.lo, lo)
-        self.hi = max(self.hi, hi)
+    @property
+    def lo(self) -> float:
+        return float(self._acc[self._i])
+
+    @property
+    def hi(self) -> float:
+        return float(self._acc[self._i + 1])
 
     @property
     def max_abs(self) -> float | None:
@@ -193,14 +280,16 @@ class RunStats:
     """Statistics over every accepted step of a batch run, in constant memory.
 
     :meth:`add` takes a :class:`Snapshot` (an output instant); :meth:`add_state` the same
-    numbers from the simulation's state without building one (every other step).
+    numbers from the simulation's state without building one (every other step). Both
+    feed one compiled accumulator (:func:`_accumulate`), so they agree to the last bit.
     """
 
     def __init__(self) -> None:
-        for name in ('x', 'y', 'pitch', 'yaw', 'roll', 'anchor', 'anchor_axial', 'altitude'):
-            setattr(self, name, Stat())
-        for name in ('axial', 'shear', 'torque_x', 'torque_y', 'torque_z', 'bridle'):
-            setattr(self, name, Extremes())
+        self._acc = _new_accumulator()
+        for i, name in enumerate(STAT_NAMES):
+            setattr(self, name, Stat(self._acc, i))
+        for i, name in enumerate(RANGE_NAMES):
+            setattr(self, name, Extremes(self._acc, i))
         self.x: Stat
         self.y: Stat
         self.pitch: Stat
@@ -215,57 +304,59 @@ class RunStats:
         self.torque_y: Extremes
         self.torque_z: Extremes
         self.bridle: Extremes
-        self.over_limit_steps = 0
-        self.last_max_tension = 0.0  # largest joint tension of the last instant added [N]
         self._ext = np.empty(LOAD_EXTREMES_SIZE)
-        self._bridle: tuple[float, float] | None = None  # line tension range of the instant
+        self._none3 = np.zeros(3)
+        self._none4 = np.array([1.0, 0.0, 0.0, 0.0])
+
+    @property
+    def over_limit_steps(self) -> int:
+        """Instants whose largest joint tension exceeded the limit."""
+        return int(self._acc[_OVER])
+
+    @property
+    def last_max_tension(self) -> float:
+        """Largest joint tension [N] of the last instant added."""
+        return float(self._acc[_LAST])
 
     def add(self, sn: Snapshot, ref: np.ndarray | None, limit: float) -> None:
         """Add one instant; ``ref`` is the balloon's calm-air position, ``limit`` [N] the
         tensile limit that counts ``over_limit_steps``."""
-        self._add_loads(sn.joint_force, sn.joint_torque, sn.bridle_tension, limit)
-        self.anchor_axial.add(anchor_axial_force(sn))
-        axes = paper_axes(sn, ref)
-        if axes is not None:
-            assert sn.balloon_position is not None
-            self._add_balloon(axes.tolist(), float(sn.balloon_position[2]))
+        balloon = sn.balloon_position is not None and ref is not None
+        _accumulate(
+            self._acc,
+            self._ext,
+            sn.joint_force,
+            sn.joint_torque,
+            sn.bridle_tension,
+            sn.segment_quaternions[0],
+            balloon,
+            sn.balloon_position if balloon else self._none3,
+            sn.balloon_quaternion if balloon else self._none4,
+            ref if balloon else self._none3,
+            limit,
+        )
 
     def add_state(self, sim: Simulation, ref: np.ndarray | None, limit: float) -> None:
         """:meth:`add` of ``sim.snapshot()``, with the same numbers, from the state alone."""
         system = sim.system
-        jf, jt, bt = system.joint_loads(sim.state)
+        state = sim.state
+        jf, jt, bt = system.joint_loads(state)
         has_balloon = system.has_balloon
-        self._add_loads(jf, jt, bt if has_balloon else bt[:0], limit)
-        self.anchor_axial.add(axial_component(jf[0], sim.state.q[0]))
-        if has_balloon and ref is not None:
-            n = system.n_seg
-            x, y = paper_displacement(sim.state.r[n], ref)
-            altitude = float(sim.state.r[n, 2])
-            self._add_balloon([x, y, *paper_angles_deg(sim.state.q[n])], altitude)
-
-    def _add_loads(self, jf: np.ndarray, jt: np.ndarray, bt: np.ndarray, limit: float) -> None:
-        e = self._ext
-        load_extremes(jf, jt, bt, e)
-        self.axial.add(e[0], e[1])
-        self.shear.add(e[2], e[3])
-        self.torque_x.add(e[4], e[5])
-        self.torque_y.add(e[6], e[7])
-        self.torque_z.add(e[8], e[9])
-        # the anchor force: joint j0's frame is the world frame
-        self.anchor.add(float(np.linalg.norm(jf[0])))
-        self.last_max_tension = float(e[10])
-        if e[10] > limit:
-            self.over_limit_steps += 1
-        self._bridle = (float(e[11]), float(e[12])) if bt.size else None
-
-    def _add_balloon(self, axes: list[float], altitude: float) -> None:
-        if self._bridle is not None:
-            self.bridle.add(*self._bridle)
-        for stat, value in zip(
-            (self.x, self.y, self.pitch, self.yaw, self.roll), axes, strict=True
-        ):
-            stat.add(value)
-        self.altitude.add(altitude)
+        balloon = has_balloon and ref is not None
+        n = system.n_seg
+        _accumulate(
+            self._acc,
+            self._ext,
+            jf,
+            jt,
+            bt if has_balloon else bt[:0],
+            state.q[0],
+            balloon,
+            state.r[n] if balloon else self._none3,
+            state.q[n] if balloon else self._none4,
+            ref if balloon else self._none3,
+            limit,
+        )
 
 
 def _csv_header(has_balloon: bool) -> list[str]:

@@ -27,7 +27,8 @@ if TYPE_CHECKING:
     from .simulation import Simulation
 
 
-def paper_displacement(position: np.ndarray, reference: np.ndarray) -> tuple[float, float]:
+@njit(cache=True)
+def paper_displacement(position, reference):
     """(X, Y) [m] in the paper's terms: X downwind of ``reference``, Y = descent below it.
 
     ``position``, ``reference`` : (3,) world positions [m] (x downwind, z up).
@@ -132,10 +133,11 @@ def anchor_axial_force(sn: Snapshot) -> float:
     return axial_component(sn.anchor_force, sn.segment_quaternions[0])
 
 
-def axial_component(force: np.ndarray, q_segment: np.ndarray) -> float:
+@njit(cache=True)
+def axial_component(force, q_segment):
     """The component [N] of a world ``force`` along a segment's axis (its body +z, from
     its lower to its upper end), for the segment of quaternion ``q_segment`` (w, x, y, z)."""
-    w, x, y, z = (float(c) for c in q_segment)
+    w, x, y, z = q_segment[0], q_segment[1], q_segment[2], q_segment[3]
     # third column of the rotation matrix of q
     axis = (2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y))
     return float(force[0] * axis[0] + force[1] * axis[1] + force[2] * axis[2])

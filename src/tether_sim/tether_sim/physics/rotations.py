@@ -240,28 +240,16 @@ def quat_to_matrix_np(q: np.ndarray) -> np.ndarray:
     return R
 
 
-def quat_mul_py(
-    a: tuple[float, ...] | np.ndarray, b: tuple[float, ...] | np.ndarray
-) -> tuple[float, float, float, float]:
-    """Hamilton product a * b in plain Python floats (:func:`quat_mul`'s arithmetic, for
-    one quaternion on the output path)."""
-    a0, a1, a2, a3 = (float(c) for c in a)
-    b0, b1, b2, b3 = (float(c) for c in b)
-    return (
-        a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
-        a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
-        a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
-        a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
-    )
+@njit(cache=True)
+def ros_rpy(q):
+    """Roll, pitch, yaw [rad] (REP 103, intrinsic Z-Y-X) of one unit quaternion (w, x, y, z).
 
-
-def ros_rpy(q: np.ndarray | tuple[float, ...]) -> tuple[float, float, float]:
-    """Roll, pitch, yaw [rad] (REP 103, intrinsic Z-Y-X) of one unit quaternion (w, x, y, z)."""
-    w, x, y, z = (float(c) for c in q)
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    sp = max(-1.0, min(1.0, 2 * (w * y - z * x)))
+    Compiled, so the statistics of a batch run and the snapshot share one definition."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    sp = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
     pitch = math.asin(sp)
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return roll, pitch, yaw
 
 

@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from . import kernels as K
 from .balloon import added_inertia_body, added_mass_body, inertia_body
@@ -23,7 +24,7 @@ from .bridle import attachment_points, confluence_point, line_stiffness, rest_le
 from .bushing import bushing_stiffness, critical_damping, spherical_stiffness
 from .errors import SimulationError
 from .params import SystemParams
-from .rotations import quat_from_yaw, quat_mul_py, quat_to_matrix_np, ros_rpy
+from .rotations import quat_from_yaw, quat_mul, quat_to_matrix_np, ros_rpy
 from .wind import CalmAir, WindField
 
 BALLOON_HEADING_RAD = math.pi  # the nose faces the mean wind, which blows along +x
@@ -96,12 +97,13 @@ class Snapshot:
 _HEADING_CONJ = tuple((quat_from_yaw(BALLOON_HEADING_RAD) * [1.0, -1.0, -1.0, -1.0]).tolist())
 
 
-def paper_angles_deg(qb: np.ndarray) -> tuple[float, float, float]:
+@njit(cache=True)
+def paper_angles_deg(qb: np.ndarray | tuple[float, ...]) -> tuple[float, float, float]:
     """The paper's angles [deg] of the balloon attitude ``qb`` (w, x, y, z): pitch nose-up
     positive, yaw about the vertical, roll about the paper's X (nose to tail), i.e. minus
     REP 103 roll about the nose, all relative to the nose-upwind design attitude
-    (docs/MODEL.md, Frames)."""
-    droll, dpitch, dyaw = ros_rpy(quat_mul_py(_HEADING_CONJ, qb))
+    (docs/MODEL.md, Frames). Compiled: batch statistics call it at every step."""
+    droll, dpitch, dyaw = ros_rpy(quat_mul(_HEADING_CONJ, (qb[0], qb[1], qb[2], qb[3])))
     return -math.degrees(dpitch), math.degrees(dyaw), -math.degrees(droll)
 
 
