@@ -161,11 +161,47 @@ def forces(
     # buoyancy of displaced air, drag, dead loads, ground) and joint j below it, which
     # completes the wrench on segment j - 1. Body a (below) is carried in registers; the
     # lower body of the anchor joint j0 is the ground (R = I at the origin, at rest).
+    # f_own_a: own loads of body a; f_up, t_up: force and world torque on body a from the
+    # joint below it.
     Ra, qa, ra, va, wa, sa = IDENTITY, QUAT_IDENTITY, zero, zero, zero, zero
-    f_own_a = zero  # own loads of body a
-    f_up = zero  # force on body a from the joint below it
-    t_up = zero  # world torque on body a from the joint below it
-    for j in range(n_seg):
+    # Segment 0 and the anchor joint j0 first: the bottom segment may grow or shrink at the
+    # anchor (a winch), its ends moving apart at the rate SP_LBOT_RATE, half at each end.
+    # Peeled off the loop, so the loop over the other segments has no branch.
+    qb = row4(q, 0)
+    Rb = quat_matrix(qb)
+    set_mat3(Rw, 0, Rb)
+    rb = row3(r, 0)
+    vb = row3(v, 0)
+    wb = rot(Rb, row3(w, 0))
+    vr = sub(row3(wind, 0), vb)
+    D = diam[0]
+    L0 = sp[SP_LBOT]
+    half_rate = scale(column(Rb, 2), 0.5 * sp[SP_LBOT_RATE])
+    f_own_a = add(
+        segment_force(mass[0], D, L0, rho, g, cdt, cft, dist, column(Rb, 2), vr),
+        contact_force(D, L0, rb[2], vb, kb, cbg, mu, veps),
+    )
+    f, t, f_up, _, t_up = joint_wrench(
+        Ra,
+        qa,
+        ra,
+        va,
+        wa,
+        sa,
+        Rb,
+        qb,
+        rb,
+        sub(vb, half_rate),
+        wb,
+        (0.0, 0.0, -0.5 * L0),
+        row6(jK, 0),
+        row6(jC, 0),
+        False,
+    )
+    set_row3(jf, 0, f)
+    set_row3(jt, 0, t)
+    Ra, qa, ra, va, wa, sa = Rb, qb, rb, add(vb, half_rate), wb, (0.0, 0.0, 0.5 * L0)
+    for j in range(1, n_seg):
         qb = row4(q, j)
         Rb = quat_matrix(qb)
         set_mat3(Rw, j, Rb)
@@ -174,24 +210,9 @@ def forces(
         wb = rot(Rb, row3(w, j))
         vr = sub(row3(wind, j), vb)
         D = diam[j]
-        if j == 0:
-            # the bottom segment may grow or shrink at the anchor (a winch): its ends move
-            # apart at the rate SP_LBOT_RATE, half of it at each end
-            Lj = sp[SP_LBOT]
-            bot_j = (0.0, 0.0, -0.5 * Lj)
-            top_j = (0.0, 0.0, 0.5 * Lj)
-            half_rate = scale(column(Rb, 2), 0.5 * sp[SP_LBOT_RATE])
-            vb_joint = sub(vb, half_rate)
-            vb_up = add(vb, half_rate)
-        else:
-            Lj = L
-            bot_j = bot
-            top_j = top
-            vb_joint = vb
-            vb_up = vb
         f_own_b = add(
-            segment_force(mass[j], D, Lj, rho, g, cdt, cft, dist, column(Rb, 2), vr),
-            contact_force(D, Lj, rb[2], vb, kb, cbg, mu, veps),
+            segment_force(mass[j], D, L, rho, g, cdt, cft, dist, column(Rb, 2), vr),
+            contact_force(D, L, rb[2], vb, kb, cbg, mu, veps),
         )
         f, t, f_w, ta_w, tb_w = joint_wrench(
             Ra,
@@ -203,19 +224,19 @@ def forces(
             Rb,
             qb,
             rb,
-            vb_joint,
+            vb,
             wb,
-            bot_j,
+            bot,
             row6(jK, j),
             row6(jC, j),
-            slack and j > 0,
+            slack,
         )
         set_row3(jf, j, f)
         set_row3(jt, j, t)
-        if j > 0:  # segment j - 1 has all its loads
-            set_row3(F, j - 1, add(f_own_a, sub(f_w, f_up)))
-            set_row3(Tw, j - 1, add(ta_w, t_up))
-        Ra, qa, ra, va, wa, sa = Rb, qb, rb, vb_up, wb, top_j
+        # segment j - 1 has all its loads
+        set_row3(F, j - 1, add(f_own_a, sub(f_w, f_up)))
+        set_row3(Tw, j - 1, add(ta_w, t_up))
+        Ra, qa, ra, va, wa, sa = Rb, qb, rb, vb, wb, top
         f_own_a = f_own_b
         f_up = f_w
         t_up = tb_w
