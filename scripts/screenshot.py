@@ -97,6 +97,20 @@ def parser() -> argparse.ArgumentParser:
         'which draws the ~14 kN forces as ~14 m arrows in a 600 m scene)',
     )
     ap.add_argument(
+        '--zoom-out',
+        type=int,
+        default=0,
+        metavar='CLICKS',
+        help='with --mcap: before capturing, turn the mouse wheel this many steps over '
+        '--zoom-at (zoom out; needs xdotool), as a user would to see the whole scene',
+    )
+    ap.add_argument(
+        '--zoom-at',
+        default='383,228',
+        metavar='X,Y',
+        help="where to zoom (default: the 3-D view of rerun's MCAP layout at 1600x1000)",
+    )
+    ap.add_argument(
         '--max-kb',
         type=int,
         default=500,
@@ -182,6 +196,18 @@ def shrink(path: Path, max_kb: int) -> None:
         )
 
 
+def zoom_out(at: str, clicks: int) -> None:
+    """Turn the mouse wheel ``clicks`` steps towards the user (zoom out) with the pointer
+    at ``at`` ('X,Y' screen pixels), as a user does to see a whole scene (xdotool)."""
+    x, y = (int(v) for v in at.split(','))
+    subprocess.run(['xdotool', 'mousemove', str(x), str(y)], check=True)
+    for _ in range(clicks):
+        subprocess.run(['xdotool', 'click', '5'], check=True)
+        time.sleep(0.2)
+    # away from the view, so that no hover tooltip is in the capture
+    subprocess.run(['xdotool', 'mousemove', '1', str(y)], check=True)
+
+
 class _Viewer:
     """A plain ``rerun FILE`` viewer process, as ``wait_and_capture`` watches it."""
 
@@ -201,6 +227,9 @@ def capture_mcap(args: argparse.Namespace) -> int:
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         args.out.parent.mkdir(parents=True, exist_ok=True)
+        if args.zoom_out:  # once the viewer has drawn (its camera settled), then zoom
+            wait_and_capture(args.out, args.settle, args.timeout, _Viewer(proc))
+            zoom_out(args.zoom_at, args.zoom_out)
         wait_and_capture(args.out, args.settle, args.timeout, _Viewer(proc))
         shrink(args.out, args.max_kb)
         print(f'screenshot: wrote {args.out} from rerun {args.mcap}', file=sys.stderr)

@@ -24,7 +24,7 @@ cd "$repo"
 width="${SCREENSHOT_WIDTH:-1600}"
 height="${SCREENSHOT_HEIGHT:-1000}"
 packages=(xvfb mesa-vulkan-drivers libvulkan1 libx11-xcb1 libxkbcommon-x11-0 libxcursor1
-          libxrandr2 libxi6 imagemagick)
+          libxrandr2 libxi6 imagemagick xdotool)
 
 missing=()
 for p in "${packages[@]}"; do

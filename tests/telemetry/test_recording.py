@@ -104,6 +104,18 @@ def test_batch_run_records_every_topic_readable_by_rosbags_and_mcap_ros2(tmp_pat
         assert ca.width == cb.width == 41 and bytes(ca.data) == bytes(cb.data)
     ten = [np.asarray(m.data) for _, m in a['/tether/axial_tension']]
     assert all(t.shape == (40,) and np.all(t > 0) for t in ten)
+    # the wind drawn in 3-D, with the markers: its levels are the run's wind, from the
+    # ground to 50 m above the balloon, each at (u, v) x 4 s from the anchor's vertical
+    assert len(a['/wind/cloud']) == 7
+    _, cloud = a['/wind/cloud'][-1]
+    assert [f.name for f in cloud.fields] == ['x', 'y', 'z', 'u', 'v', 'w', 'speed']
+    w = np.frombuffer(bytes(cloud.data), dtype='<f4').reshape(-1, 7)
+    _, profile = a['/wind/profile'][-1]
+    table = np.asarray(profile.data).reshape(-1, 4)  # the recorded wind table, same instant
+    np.testing.assert_allclose(w[:, 2], table[:, 0], rtol=1e-6)
+    np.testing.assert_allclose(w[:, 3:6], table[:, 1:4], rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(w[:, 0], 4.0 * table[:, 1], rtol=1e-5, atol=1e-4)
+    assert w[-1, 2] >= float(rows[-1]['balloon_z_m']) + 40.0  # above the balloon
     # the scenario and the software version travel with the file
     with rec.open('rb') as fh:
         reader = make_reader(fh)
@@ -423,6 +435,7 @@ def test_reruns_own_mcap_loader_draws_the_cable_and_the_balloon(tmp_path):
     # which also ties the 'world' frame of the cable to something (no empty 3-D view)
     assert 'Points3D:positions' in comps['/balloon/hull']
     assert frames['/balloon/hull'] == {'balloon'} and frames['/tether/cable'] == {'world'}
+    assert 'Points3D:positions' in comps['/wind/cloud'] and frames['/wind/cloud'] == {'world'}
     assert {'Transform3D:translation', 'Transform3D:child_frame'} <= comps['/tf']
     assert 'Transform3D:child_frame' in comps['/tf_static']
 

@@ -177,6 +177,42 @@ def point_cloud(t: float, frame_id: str, points: np.ndarray) -> PointCloud2:
     )
 
 
+WIND_CLOUD_FIELDS = ('x', 'y', 'z', 'u', 'v', 'w', 'speed')
+
+
+def wind_cloud(t: float, frame_id: str, levels: np.ndarray, seconds: float) -> PointCloud2:
+    """The wind profile as a PointCloud2 with float32 fields x, y, z, u, v, w, speed.
+
+    ``levels`` rows [z, u, v, w] (m, m/s). Level k is drawn at ``(u, v, 0) * seconds +
+    (0, 0, z)``: where the air at that height goes in ``seconds`` from the anchor's
+    vertical, so the points trace the profile's shape; u, v, w and speed [m/s] are fields
+    (colour by speed in RViz or Foxglove).
+    """
+    lv = np.asarray(levels, dtype=float).reshape(-1, 4)
+    data = np.empty((len(lv), len(WIND_CLOUD_FIELDS)), dtype='<f4')
+    data[:, 0] = lv[:, 1] * seconds
+    data[:, 1] = lv[:, 2] * seconds
+    data[:, 2] = lv[:, 0]
+    data[:, 3:6] = lv[:, 1:4]
+    data[:, 6] = np.linalg.norm(lv[:, 1:4], axis=1)
+    step = 4 * len(WIND_CLOUD_FIELDS)
+    fields = [
+        PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
+        for i, n in enumerate(WIND_CLOUD_FIELDS)
+    ]
+    return PointCloud2(
+        header=header(t, frame_id),
+        height=1,
+        width=len(lv),
+        fields=fields,
+        is_bigendian=False,
+        point_step=step,
+        row_step=step * len(lv),
+        data=data.tobytes(),
+        is_dense=True,
+    )
+
+
 def cloud_to_arrays(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray]:
     """Inverse of :func:`cable_cloud`: (points (M, 3), tension (M,))."""
     names = [f.name for f in msg.fields]

@@ -97,6 +97,11 @@ STATE_TOPICS: dict[str, Topic] = {
         Topic('balloon/hull', 'sensor_msgs/msg/PointCloud2', MARKERS,
               "hull outline points (x, y, z) in the balloon's frame, with the markers: what "
               'viewers without RViz markers (rerun) draw as the balloon'),
+        Topic('wind/cloud', 'sensor_msgs/msg/PointCloud2', MARKERS,
+              'the wind the simulator uses, one point per 10 m level from the ground to 50 m '
+              "above the highest body: level z drawn at (u, v) x 4 s from the anchor's "
+              "vertical (the profile's shape); float32 fields x, y, z, u, v, w, speed "
+              '[m, m/s], `world`, with the markers'),
         Topic('tether/markers', 'visualization_msgs/msg/MarkerArray', MARKERS,
               'RViz: cable coloured by tension, bridle, balloon ellipsoid (2 Hz)'),
         Topic('tether/bushing_wrench', 'std_msgs/msg/Float64MultiArray', SENSOR,
