@@ -162,8 +162,8 @@ def test_brake_holds_the_length_under_load():
 def test_torque_limit_lets_the_line_out_below_the_limit_tension():
     """A motor whose line-force limit (torque / radius) is below the tension cannot hold:
     the drum renders, paying the line out with a zero command, and the tension at the drum
-    falls to the limit on average (the balloon-on-cable bounce mode stays excited, +-1 kN
-    in the first 10 s; measured mean 4.82 kN against the 5 kN limit)."""
+    falls to the limit on average (the balloon-on-cable bounce mode stays excited, +-1.2 kN
+    in the first 10 s; measured mean 4.79 kN from 2 s to 10 s against the 5 kN limit)."""
     limit = 5000.0  # N, below case B's 5.63 kN on this short tether
     sc = short_tether(f'winch.max_torque_n_m={limit * 0.5}', 'winch.drum_radius_m=0.5')
     sim = Simulation(sc)
