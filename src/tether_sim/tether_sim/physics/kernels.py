@@ -91,7 +91,9 @@ SP_DIST = 27  # 3 values: distributed dead load [N/m], world
 SP_TIP = 30  # 3 values: tip dead load [N], world (no balloon)
 SP_LATERAL = 33  # 1.0: side force and yaw moment mirrored from the lift and pitch fits
 SP_TENSION_ONLY = 34  # 1.0: joints j1 .. j{N-1} carry no axial spring force when slack
-SP_SIZE = 35
+SP_LBOT = 35  # length of the bottom segment, seg 0 [m] (= SP_L unless a winch changes it)
+SP_LBOT_RATE = 36  # its rate of change [m/s] (the winch's line speed; 0 without one)
+SP_SIZE = 37
 
 # Indices into the aerodynamic diagnostics vector ``aux``.
 AUX_ALPHA_DEG = 0  # angle of attack used by the fits (after clamping) [deg]
@@ -159,11 +161,47 @@ def forces(
     # buoyancy of displaced air, drag, dead loads, ground) and joint j below it, which
     # completes the wrench on segment j - 1. Body a (below) is carried in registers; the
     # lower body of the anchor joint j0 is the ground (R = I at the origin, at rest).
+    # f_own_a: own loads of body a; f_up, t_up: force and world torque on body a from the
+    # joint below it.
     Ra, qa, ra, va, wa, sa = IDENTITY, QUAT_IDENTITY, zero, zero, zero, zero
-    f_own_a = zero  # own loads of body a
-    f_up = zero  # force on body a from the joint below it
-    t_up = zero  # world torque on body a from the joint below it
-    for j in range(n_seg):
+    # Segment 0 and the anchor joint j0 first: the bottom segment may grow or shrink at the
+    # anchor (a winch), its ends moving apart at the rate SP_LBOT_RATE, half at each end.
+    # Peeled off the loop, so the loop over the other segments has no branch.
+    qb = row4(q, 0)
+    Rb = quat_matrix(qb)
+    set_mat3(Rw, 0, Rb)
+    rb = row3(r, 0)
+    vb = row3(v, 0)
+    wb = rot(Rb, row3(w, 0))
+    vr = sub(row3(wind, 0), vb)
+    D = diam[0]
+    L0 = sp[SP_LBOT]
+    half_rate = scale(column(Rb, 2), 0.5 * sp[SP_LBOT_RATE])
+    f_own_a = add(
+        segment_force(mass[0], D, L0, rho, g, cdt, cft, dist, column(Rb, 2), vr),
+        contact_force(D, L0, rb[2], vb, kb, cbg, mu, veps),
+    )
+    f, t, f_up, _, t_up = joint_wrench(
+        Ra,
+        qa,
+        ra,
+        va,
+        wa,
+        sa,
+        Rb,
+        qb,
+        rb,
+        sub(vb, half_rate),
+        wb,
+        (0.0, 0.0, -0.5 * L0),
+        row6(jK, 0),
+        row6(jC, 0),
+        False,
+    )
+    set_row3(jf, 0, f)
+    set_row3(jt, 0, t)
+    Ra, qa, ra, va, wa, sa = Rb, qb, rb, add(vb, half_rate), wb, (0.0, 0.0, 0.5 * L0)
+    for j in range(1, n_seg):
         qb = row4(q, j)
         Rb = quat_matrix(qb)
         set_mat3(Rw, j, Rb)
@@ -191,13 +229,13 @@ def forces(
             bot,
             row6(jK, j),
             row6(jC, j),
-            slack and j > 0,
+            slack,
         )
         set_row3(jf, j, f)
         set_row3(jt, j, t)
-        if j > 0:  # segment j - 1 has all its loads
-            set_row3(F, j - 1, add(f_own_a, sub(f_w, f_up)))
-            set_row3(Tw, j - 1, add(ta_w, t_up))
+        # segment j - 1 has all its loads
+        set_row3(F, j - 1, add(f_own_a, sub(f_w, f_up)))
+        set_row3(Tw, j - 1, add(ta_w, t_up))
         Ra, qa, ra, va, wa, sa = Rb, qb, rb, vb, wb, top
         f_own_a = f_own_b
         f_up = f_w
@@ -207,7 +245,7 @@ def forces(
     set_row3(Tw, s, t_up)
 
     # the top segment (body s) is still Ra, ra, wa; Pc its top end, the confluence point
-    Pc = add(ra, rot(Ra, top))
+    Pc = add(ra, rot(Ra, sa))
     if sp[SP_HAS_BALLOON] > 0.0:
         # --- bridle: tension-only elastic lines, confluence point -> hull ring ----------
         nb = n_seg
@@ -514,18 +552,25 @@ def potential_energy(r, q, n_seg, sp, diam, mass, jK, att, l0, lk):
     E = 0.0
     for i in range(n_seg):
         ri = row3(r, i)
-        E += segment_potential(mass[i], diam[i], L, rho, g, dist, ri)
-        E += contact_potential(diam[i], L, r[i, 2], sp[SP_KB])
+        Li = sp[SP_LBOT] if i == 0 else L
+        E += segment_potential(mass[i], diam[i], Li, rho, g, dist, ri)
+        E += contact_potential(diam[i], Li, r[i, 2], sp[SP_KB])
     zero = (0.0, 0.0, 0.0)
     Ra, qa, ra, sa = IDENTITY, QUAT_IDENTITY, zero, zero  # the ground below j0
     for j in range(n_seg):
         qb = row4(q, j)
         Rb = quat_matrix(qb)
         rb = row3(r, j)
-        d, phi, _ = joint_deflection(Ra, qa, ra, sa, Rb, qb, rb, bot)
+        if j == 0:
+            bot_j = (0.0, 0.0, -0.5 * sp[SP_LBOT])
+            top_j = (0.0, 0.0, 0.5 * sp[SP_LBOT])
+        else:
+            bot_j = bot
+            top_j = top
+        d, phi, _ = joint_deflection(Ra, qa, ra, sa, Rb, qb, rb, bot_j)
         E += joint_potential(d, phi, row6(jK, j), sp[SP_TENSION_ONLY] > 0.0 and j > 0)
-        Ra, qa, ra, sa = Rb, qb, rb, top
-    Pc = add(ra, rot(Ra, top))
+        Ra, qa, ra, sa = Rb, qb, rb, top_j
+    Pc = add(ra, rot(Ra, sa))
     if sp[SP_HAS_BALLOON] > 0.0:
         nb = n_seg
         rb = row3(r, nb)
