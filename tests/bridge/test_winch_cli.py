@@ -23,3 +23,21 @@ def test_bad_arguments_are_refused(argv, capsys):
     with pytest.raises(SystemExit) as e:
         _parser().parse_args(argv)
     assert e.value.code == 2
+
+
+def test_no_simulator_is_said_with_what_to_start(tmp_path):
+    # a user who forgot the winch (or the namespace) gets exit 2 and what to run
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    exe = Path(sys.executable).parent / 'tether-winch'
+    p = subprocess.run(
+        [str(exe), '--timeout', '0.5', '--namespace', f'nobody_{os.getpid()}', 'speed', '1'],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert p.returncode == 2, p.stderr
+    assert 'no simulator on' in p.stderr and '--set winch.' in p.stderr

@@ -80,7 +80,13 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 0
     except TimeoutError as e:
-        print(f'tether-winch: {e}', file=sys.stderr)
+        print(
+            f'tether-winch: {e}; is a simulator with a winch running (in this namespace and '
+            'ROS_DOMAIN_ID)? A scenario has a winch with a `winch:` section or any '
+            '`--set winch.KEY=VALUE`, e.g. `tether-sim live case_c --set '
+            'winch.max_torque_n_m=15000`',
+            file=sys.stderr,
+        )
         return 2
     finally:
         node.destroy_node()
