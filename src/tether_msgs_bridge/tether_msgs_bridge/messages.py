@@ -128,6 +128,28 @@ def wrench_stamped(
     return msg
 
 
+def float32_cloud(t: float, frame_id: str, names: Sequence[str], data: np.ndarray) -> PointCloud2:
+    """An unorganised, dense PointCloud2 of little-endian float32 fields ``names``, one row
+    of ``data`` (M, len(names)) per point."""
+    arr = np.ascontiguousarray(data, dtype='<f4').reshape(-1, len(names))
+    step = 4 * len(names)
+    fields = [
+        PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
+        for i, n in enumerate(names)
+    ]
+    return PointCloud2(
+        header=header(t, frame_id),
+        height=1,
+        width=len(arr),
+        fields=fields,
+        is_bigendian=False,
+        point_step=step,
+        row_step=step * len(arr),
+        data=arr.tobytes(),
+        is_dense=True,
+    )
+
+
 def cable_cloud(t: float, frame_id: str, points: np.ndarray, tension: np.ndarray) -> PointCloud2:
     """The cable as an unorganised PointCloud2 with float32 fields x, y, z, tension [N].
 
@@ -137,44 +159,12 @@ def cable_cloud(t: float, frame_id: str, points: np.ndarray, tension: np.ndarray
     ten = np.asarray(tension, dtype=np.float32).reshape(-1)
     if len(ten) != len(pts):
         raise ValueError(f'{len(pts)} points but {len(ten)} tensions')
-    data = np.empty((len(pts), 4), dtype='<f4')
-    data[:, :3] = pts
-    data[:, 3] = ten
-    fields = [
-        PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
-        for i, n in enumerate(CLOUD_FIELDS)
-    ]
-    return PointCloud2(
-        header=header(t, frame_id),
-        height=1,
-        width=len(pts),
-        fields=fields,
-        is_bigendian=False,
-        point_step=16,
-        row_step=16 * len(pts),
-        data=data.tobytes(),
-        is_dense=True,
-    )
+    return float32_cloud(t, frame_id, CLOUD_FIELDS, np.column_stack([pts, ten]))
 
 
 def point_cloud(t: float, frame_id: str, points: np.ndarray) -> PointCloud2:
     """Points as an unorganised PointCloud2 with float32 fields x, y, z [m]."""
-    pts = np.ascontiguousarray(points, dtype='<f4').reshape(-1, 3)
-    fields = [
-        PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
-        for i, n in enumerate(('x', 'y', 'z'))
-    ]
-    return PointCloud2(
-        header=header(t, frame_id),
-        height=1,
-        width=len(pts),
-        fields=fields,
-        is_bigendian=False,
-        point_step=12,
-        row_step=12 * len(pts),
-        data=pts.tobytes(),
-        is_dense=True,
-    )
+    return float32_cloud(t, frame_id, ('x', 'y', 'z'), points)
 
 
 WIND_CLOUD_FIELDS = ('x', 'y', 'z', 'u', 'v', 'w', 'speed')
@@ -189,28 +179,13 @@ def wind_cloud(t: float, frame_id: str, levels: np.ndarray, seconds: float) -> P
     (colour by speed in RViz or Foxglove).
     """
     lv = np.asarray(levels, dtype=float).reshape(-1, 4)
-    data = np.empty((len(lv), len(WIND_CLOUD_FIELDS)), dtype='<f4')
+    data = np.empty((len(lv), len(WIND_CLOUD_FIELDS)))
     data[:, 0] = lv[:, 1] * seconds
     data[:, 1] = lv[:, 2] * seconds
     data[:, 2] = lv[:, 0]
     data[:, 3:6] = lv[:, 1:4]
     data[:, 6] = np.linalg.norm(lv[:, 1:4], axis=1)
-    step = 4 * len(WIND_CLOUD_FIELDS)
-    fields = [
-        PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
-        for i, n in enumerate(WIND_CLOUD_FIELDS)
-    ]
-    return PointCloud2(
-        header=header(t, frame_id),
-        height=1,
-        width=len(lv),
-        fields=fields,
-        is_bigendian=False,
-        point_step=step,
-        row_step=step * len(lv),
-        data=data.tobytes(),
-        is_dense=True,
-    )
+    return float32_cloud(t, frame_id, WIND_CLOUD_FIELDS, data)
 
 
 def cloud_to_arrays(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray]:
