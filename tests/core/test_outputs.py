@@ -116,3 +116,32 @@ def test_batch_statistics_from_the_state_equal_those_from_snapshots(scenario) ->
         full.add(sim.snapshot(), ref, 5000.0)
         assert _stat_values(lean) == _stat_values(full)
     assert full.axial.hi > full.axial.lo
+
+
+def test_batch_statistics_agree_while_a_winch_re_meshes_the_chain() -> None:
+    # the same equality while N changes under the statistics (a split mid-run)
+    from tether_sim.batch import RunStats
+    from tether_sim.outputs import balloon_reference
+
+    sched = 'winch.schedule=[{t_start_s: 0, t_end_s: 100, speed_m_s: 2.0}]'
+    sim = Simulation(
+        load(
+            'case_b',
+            [
+                'system.tether.length_m=100',
+                'system.tether.n_segments=20',
+                'initial_state=static',
+                'winch.speed_time_constant_s=0.2',
+                sched,
+            ],
+        )
+    )
+    assert sim.winch is not None
+    ref = balloon_reference(sim)
+    lean, full = RunStats(), RunStats()
+    for _ in range(300):
+        sim.step()
+        lean.add_state(sim, ref, 5000.0)
+        full.add(sim.snapshot(), ref, 5000.0)
+        assert _stat_values(lean) == _stat_values(full)
+    assert sim.winch.remeshes >= 1 and sim.system.n_seg > 20

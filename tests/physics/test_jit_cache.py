@@ -56,3 +56,25 @@ def test_editing_a_called_module_recompiles_its_cached_caller(tmp_path):
     assert _call(tmp_path) == '1.0'  # from the cache
     (pkg / 'law.py').write_text(LAW.format(value=2.0))
     assert _call(tmp_path) == '2.0'
+
+
+def test_importing_the_physics_checks_every_compiled_module():
+    # the flush in physics/__init__ must see every module of the package with a compiled
+    # function, whichever entry point imports it first (a node does not import batch.py)
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import tether_sim.physics as P
+
+    pkg = Path(P.__file__).parent
+    compiled = {f.stem for f in pkg.glob('*.py') if '@njit' in f.read_text()}
+    code = (
+        'import sys, tether_sim.physics\n'
+        'from tether_sim.physics.jit_cache import jitted_modules\n'
+        "print(' '.join(m.__name__.rsplit('.', 1)[1] "
+        "for m in jitted_modules('tether_sim.physics', sys.modules)))"
+    )
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert set(out.stdout.split()) == compiled

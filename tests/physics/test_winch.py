@@ -225,6 +225,14 @@ def test_winch_commands_and_scenario_are_validated():
         short_tether('winch.speed=1')
     with pytest.raises(ScenarioError, match='winch.drum_radius_m'):
         short_tether('winch.drum_radius_m=0')
+    # corners of the ranges that crashed a run (1e-200 m: ZeroDivisionError at the first
+    # step) or froze the drum: refused at load, naming what they make together
+    with pytest.raises(ScenarioError, match='winch.drum_radius_m'):
+        short_tether('winch.drum_radius_m=1e-200')
+    with pytest.raises(ScenarioError, match='line inertia'):
+        short_tether('winch.drum_inertia_kg_m2=1e-300')
+    sim = Simulation(short_tether('winch.drum_radius_m=0.01', 'winch.max_torque_n_m=1e8'))
+    sim.step()  # the largest line force accepted (1e10 N) runs
 
 
 def _pay_out_run(n: int, steps: int = 3000) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -355,3 +363,45 @@ def test_quasi_static_reel_in_600_to_300_m_follows_the_static_solver():
     for r in res:
         assert r['position'] < 0.01, r
         assert 0.0 < r['tension'] < 0.015, r
+
+
+def _drum_tensions_with_a_rejection(reject_at: int | None, steps: int = 620) -> np.ndarray:
+    """Drum tension at every step of a 0.5 m/s pay-out (the bottom splits at step 550); at step
+    ``reject_at`` the first Newton attempt is refused, so that step is taken in halves."""
+    sc = short_tether(_schedule((0.0, 1e3, 0.5)), 'winch.speed_time_constant_s=0.5')
+    sim = Simulation(sc)
+    wd = sim.winch
+    assert wd is not None
+    integ = wd.integrator
+    real = integ._step_impl
+    out = []
+    for k in range(steps):
+        if k == reject_at:
+            refused: list[float] = []
+
+            def once(h: float, refused: list[float] = refused) -> tuple[bool, str, int]:
+                if not refused:
+                    refused.append(h)
+                    return False, 'forced', 0
+                return real(h)
+
+            integ._step_impl = once  # type: ignore[method-assign]
+            sim.step()
+            integ._step_impl = real  # type: ignore[method-assign]
+            assert refused and integ.h_prev < integ.dt
+        else:
+            sim.step()
+        out.append(wd.drum_tension())
+    return np.array(out)
+
+
+@pytest.mark.parametrize('reject_at', [100, 549])  # mid pay-out; the step before the split
+def test_a_halved_step_while_the_line_moves_leaves_the_tension_smooth(reject_at):
+    """A step that the integrator takes in substeps (a refused Newton attempt) moves the
+    bottom segment's length with the substeps, and the re-mesh that follows takes the
+    previous state's length at its own time: the tension stays that of the run without
+    the refusal (measured before the fix: 2-5 kN spikes)."""
+    base = _drum_tensions_with_a_rejection(None)
+    halved = _drum_tensions_with_a_rejection(reject_at)
+    # measured 2.3 N and 0.3 N (a halved step's own integration error); 2.2-2.4 kN before
+    assert np.abs(halved - base).max() < 20.0, np.abs(halved - base).max()  # N, of ~4.5 kN

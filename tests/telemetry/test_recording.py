@@ -115,7 +115,16 @@ def test_batch_run_records_every_topic_readable_by_rosbags_and_mcap_ros2(tmp_pat
     np.testing.assert_allclose(w[:, 2], table[:, 0], rtol=1e-6)
     np.testing.assert_allclose(w[:, 3:6], table[:, 1:4], rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(w[:, 0], 4.0 * table[:, 1], rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(w[:, 1], 4.0 * table[:, 2], rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(w[:, 6], np.linalg.norm(table[:, 1:4], axis=1), rtol=1e-5)
     assert w[-1, 2] >= float(rows[-1]['balloon_z_m']) + 40.0  # above the balloon
+    # and it is the scenario's wind at that instant, evaluated here independently
+    from tether_sim.scenario import load
+    from tether_sim.simulation import build_wind
+
+    field = build_wind(load('case_c', ['system.tether.n_segments=40']))
+    pts = np.column_stack([np.zeros(len(w)), np.zeros(len(w)), w[:, 2].astype(float)])
+    np.testing.assert_allclose(w[:, 3:6], field.velocity(pts, 3.0), rtol=1e-5, atol=1e-5)
     # the scenario and the software version travel with the file
     with rec.open('rb') as fh:
         reader = make_reader(fh)

@@ -144,10 +144,18 @@ class WinchClient:
         return self._wait(lambda: self._pub.get_subscription_count() > 0, timeout_s, spin)
 
     def set_speed(self, speed_m_s: float, timeout_s: float = 10.0, spin: bool = True) -> None:
-        """Publish a line-speed command [m/s]; TimeoutError if no simulator listens."""
+        """Publish a line-speed command [m/s] and wait until the simulator has it (the
+        reliable topic's acknowledgement, so a process may exit right after); TimeoutError
+        if no simulator listens or none acknowledges."""
+        from rclpy.duration import Duration
+
         if not self.wait_for_simulator(timeout_s, spin):
             raise TimeoutError(f'no simulator on {self._pub.topic_name} within {timeout_s} s')
         self._pub.publish(command_message(speed_m_s))
+        if not self._pub.wait_for_all_acked(Duration(seconds=timeout_s)):
+            raise TimeoutError(
+                f'the simulator did not acknowledge {self._pub.topic_name} within {timeout_s} s'
+            )
 
     def set_brake(
         self, engaged: bool, timeout_s: float = 10.0, spin: bool = True

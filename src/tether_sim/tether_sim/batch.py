@@ -30,6 +30,7 @@ from .outputs import (
     anchor_tension_angle,
     axial_component,
     balloon_reference,
+    drum_tension,
     load_extremes,
     paper_axes,
     paper_displacement,
@@ -425,7 +426,7 @@ def _csv_row(sim: Simulation, sn: Snapshot, ref: np.ndarray | None, iters: int) 
     ]
     if sim.winch is not None:
         w = sim.winch.winch
-        row += [w.paid_out, w.speed, anchor_axial_force(sn), sim.system.n_seg]
+        row += [w.paid_out, w.speed, drum_tension(sn), sim.system.n_seg]
     return [f'{v:.6g}' if isinstance(v, float | np.floating) else v for v in row]
 
 

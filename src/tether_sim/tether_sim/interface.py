@@ -159,7 +159,8 @@ WINCH_STATE = Topic(
     'sensor_msgs/msg/JointState',
     SENSOR,
     'joint `winch`: position = paid-out length [m] (unstretched, anchor to confluence), '
-    'velocity = line speed [m/s] (+ paying out), effort = line tension at the drum [N]; '
+    'velocity = line speed [m/s] (+ paying out), effort = line tension at the drum [N] '
+    '(the anchor force along the cable, 0 when the chain pushes); '
     'with the state topics, only when the scenario has a winch',
 )
 WINCH_COMMAND = Topic(

@@ -133,6 +133,12 @@ def anchor_axial_force(sn: Snapshot) -> float:
     return axial_component(sn.anchor_force, sn.segment_quaternions[0])
 
 
+def drum_tension(sn: Snapshot) -> float:
+    """Line tension [N] at a winch's drum: the anchor's axial force, or 0 when the rigid
+    chain pushes on the anchor (a cable cannot; the winch feels no tension then)."""
+    return max(anchor_axial_force(sn), 0.0)
+
+
 @njit(cache=True)
 def axial_component(force, q_segment):
     """The component [N] of a world ``force`` along a segment's axis (its body +z, from

@@ -622,6 +622,15 @@ def _check_winch(sc: Scenario, where: str) -> None:
         raise ScenarioError(
             f'{key}: needs system.tether.n_segments >= {MIN_SEGMENTS}, got {tp.n_segments}'
         )
+    for name, value in (
+        ('line inertia J / R^2 [kg]', w.line_inertia_kg),
+        ('line force limit torque / R [N]', w.max_line_force_n),
+    ):  # each key is in range; their quotients must be usable numbers too
+        if not (math.isfinite(value) and 1e-9 < value < 1e12):
+            raise ScenarioError(
+                f'{key}: drum_radius_m, drum_inertia_kg_m2 and max_torque_n_m give a {name} '
+                f'of {value:.3g}, outside (1e-09, 1e+12)'
+            )
     shortest = (MIN_SEGMENTS - 1 + MIN_SEGMENT_RATIO + 0.2) * L
     if w.min_length_m < shortest:
         raise ScenarioError(

@@ -18,9 +18,9 @@ from tether_msgs_bridge import winch as W
 
 from .interface import WIND  # noqa: F401 - re-exported for the wind node
 from .outputs import (
-    anchor_axial_force,
     balloon_reference,
     cable_tension_points,
+    drum_tension,
     hull_outline,
     hull_semi_axes,
     paper_axes,
@@ -107,8 +107,7 @@ def state_messages(
         ]
     if sim.winch is not None:
         w = sim.winch.winch
-        # the tension at the drum: the anchor force along the cable, as the winch feels it
-        drum = anchor_axial_force(sn)
+        drum = drum_tension(sn)  # the anchor force along the cable, as the winch feels it
         out.append(('winch/state', W.state_message(t, w.paid_out, w.speed, drum)))
     top = system.n_seg - 1
     children = [(f'{frame_prefix}confluence', pts[-1], st.q[top])]

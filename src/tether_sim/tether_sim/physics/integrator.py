@@ -31,6 +31,7 @@ step BDF2 keeps second order), down to ``MAX_HALVINGS`` levels; after that
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -114,6 +115,9 @@ class BDF2Integrator:
         self.atol = np.array([atol_lin] * 3 + [atol_ang] * 3)
         self.rtol = rtol
         self.counters = Counters()
+        # called as (t, h) before each substep [t, t + h] of :meth:`step` (a winch moves
+        # the bottom segment's length with the substeps)
+        self.before_substep: Callable[[float, float], None] | None = None
         self._have_lu = False
         self._lu_gamma = -1.0
         self._refresh = True
@@ -219,6 +223,8 @@ class BDF2Integrator:
             h = min(self.dt / 2**level, t_end - self.t)
             if self.h_prev > 0:  # variable-step BDF2 is zero-stable for ratios < 1 + sqrt 2
                 h = min(h, MAX_STEP_RATIO * self.h_prev)
+            if self.before_substep is not None:
+                self.before_substep(self.t, h)
             ok, msg, it = self._step_impl(h)
             iters += it
             if ok:

@@ -194,7 +194,7 @@ class SpeedCommand:
 class WinchParams:
     """Ground winch (scenario section ``winch``): drum, motor, brake, limits, schedule."""
 
-    drum_radius_m: float = p('m', 0.0, 10.0, 'drum radius', lo_open=True, default=0.5)
+    drum_radius_m: float = p('m', 0.01, 10.0, 'drum radius', default=0.5)
     drum_inertia_kg_m2: float = p(
         'kg m^2',
         0.0,

@@ -313,6 +313,8 @@ class WinchDrive:
         self.remeshes = 0
         self._l0_prev = float(system.seg_lengths[0])
         self._rate_prev = 0.0
+        self._substep: tuple[float, float, float, float, float] | None = None
+        integrator.before_substep = self._before_substep
 
     # ------------------------------------------------------------------------------
     def drum_tension(self, state: State | None = None) -> float:
@@ -345,11 +347,35 @@ class WinchDrive:
         l0_next = l1 - (s.n_seg - 1) * L
         if not l0_next > 0.0:
             raise SimulationError(integ.t, 'winch', f'bottom segment length {l0_next:.3g} m')
-        self._l0_prev = float(s.seg_lengths[0])
+        l0_start = float(s.seg_lengths[0])
+        self._l0_prev = l0_start
         self._rate_prev = float(s.sp[K.SP_LBOT_RATE])
-        if l0_next != self._l0_prev or u1 != self._rate_prev:  # a held drum changes nothing
+        moving = l0_next != l0_start or u1 != self._rate_prev  # a held drum changes nothing
+        if moving:
             s.set_bottom(l0_next, u1)
-        return integ.step()
+        t0, dt = integ.t, integ.dt
+        self._substep = (t0, dt, l0_start, l0_next, u1) if moving else None
+        info = integ.step()
+        if moving and integ.h_prev < dt * (1.0 - 1e-9):
+            # the step ended in substeps: the previous state (BDF2's history, which the next
+            # re-mesh re-meshes) is at t + dt - h, where the bottom had its own length
+            frac = 1.0 - integ.h_prev / dt
+            self._l0_prev = l0_start + (l0_next - l0_start) * frac
+            self._rate_prev = u1
+        self._substep = None
+        return info
+
+    def _before_substep(self, t: float, h: float) -> None:
+        """The bottom segment's length at the end of the substep ``[t, t + h]``, linear in
+        time over the step (its rate is the step's line speed), so that a step taken in
+        substeps moves it as the line moves (the implicit step evaluates at ``t + h``)."""
+        if self._substep is None:
+            return
+        t0, dt, l_a, l_b, u = self._substep
+        if h >= dt * (1.0 - 1e-9):
+            return  # a whole step: set_bottom has set its end
+        frac = min(1.0, max(0.0, (t + h - t0) / dt))
+        self.system.set_bottom(l_a + (l_b - l_a) * frac, u)
 
     def _remesh(self, k_old: int, new_len: np.ndarray, new_len_prev: np.ndarray) -> None:
         """Replace the bottom ``k_old`` segments by ``len(new_len)`` (module docstring), on
