@@ -162,21 +162,29 @@ def test_brake_holds_the_length_under_load():
 def test_torque_limit_lets_the_line_out_below_the_limit_tension():
     """A motor whose line-force limit (torque / radius) is below the tension cannot hold:
     the drum renders, paying the line out with a zero command, and the tension at the drum
-    falls to the limit on average (the balloon-on-cable bounce mode stays excited, +-1.2 kN
-    in the first 10 s; measured mean 4.79 kN from 2 s to 10 s against the 5 kN limit)."""
+    is the limit plus what accelerates the drum, ``F_max + m_d du/dt``. The render runs in
+    RENDER_STEP_S steps (the drum sees the tension at the start of a step): at the 0.01 s
+    step the balloon's bounce used to pump up (tension std 1474 N over 20-30 s; measured
+    now 11 N, mean 5021 N while the line speeds up at ~0.02 m/s^2)."""
     limit = 5000.0  # N, below case B's 5.63 kN on this short tether
     sc = short_tether(f'winch.max_torque_n_m={limit * 0.5}', 'winch.drum_radius_m=0.5')
     sim = Simulation(sc)
     wd = sim.winch
     assert wd is not None
     l0 = wd.winch.paid_out
-    tensions = []
-    for _ in range(1000):
+    tensions, speeds = [], []
+    for _ in range(3000):  # 30 s
         sim.step()
         tensions.append(wd.winch.tension)
-    assert tensions[0] > 1.1 * limit  # loaded beyond the motor at the start
-    assert wd.winch.paid_out > l0 + 1.0
-    assert 0.9 * limit < np.mean(tensions[200:]) <= limit
+        speeds.append(wd.winch.speed)
+    T, u = np.array(tensions), np.array(speeds)
+    assert T[0] > 1.1 * limit  # loaded beyond the motor at the start
+    assert wd.winch.paid_out > l0 + 10.0 and wd.render_steps > 2000
+    late = slice(2000, 3000)
+    assert T[late].std() < 50.0, T[late].std()  # a steady render, no pumped bounce
+    accel = np.gradient(u, sc.solver.dt_s)
+    drum = T[late] - sc.winch.line_inertia_kg * accel[late]  # the motor's line force
+    assert np.mean(drum) == pytest.approx(limit, rel=2e-3)
 
 
 def test_length_limits_are_reported_events_not_errors():

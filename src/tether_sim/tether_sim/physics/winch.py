@@ -17,7 +17,10 @@ limit. The drum is advanced once per output step, after the cable, from the tens
 at the drum the cable just had (an explicit coupling); the torque-limited branch is taken
 semi-implicitly against the cable's axial impedance ``Z = sqrt(E A lambda)`` (the tension
 change a sudden change of line speed launches), which keeps that loop stable for any drum
-inertia. The brake, when engaged, holds the drum still (``u = 0``) whatever the load.
+inertia. While the drum renders, each output step is taken in steps of at most
+``RENDER_STEP_S``, each with its own drum update: at the 0.01 s step the one-step lag
+pumped the balloon's bounce (docs/MODEL.md, "Rendering in short steps"). The brake,
+when engaged, holds the drum still (``u = 0``) whatever the load.
 
 **Limits** (reported as :class:`WinchEvent`, never errors): the paid-out length cannot go
 below ``min_length_m`` (the bridle at the drum) nor beyond the drum's ``capacity_m``; at
@@ -60,6 +63,7 @@ from .rotations import quat_conj, quat_log, quat_mul, quat_to_matrix_np
 from .system import State, System
 
 SPLIT_RATIO = 1.5  # The bottom segment splits when longer than this times L.
+RENDER_STEP_S = 0.0025  # Longest step while the drum renders at its torque limit [s].
 MIN_SEGMENT_RATIO = 0.3  # ... and merges into its neighbour when shorter than this times L.
 MIN_SEGMENTS = 3  # Fewest segments of a winched tether (the re-mesh needs two above seg 0).
 
@@ -97,6 +101,7 @@ class Winch:
         self.events: list[WinchEvent] = []
         self.at_limit = ''  # '', 'min_length' or 'capacity'
         self.tension = 0.0  # last tension at the drum [N]
+        self.limited = False  # the last update was at the torque limit (the drum rendered)
 
     def set_command(self, speed_m_s: float) -> None:
         """A live line-speed command [m/s] (overrides the schedule from now on)."""
@@ -126,6 +131,7 @@ class Winch:
         u0 = self.speed
         if self.brake:
             u1 = 0.0
+            self.limited = False
         else:
             cmd = self.command
             if self.at_limit == 'min_length':
@@ -136,7 +142,8 @@ class Winch:
             u_free = cmd + (u0 - cmd) * math.exp(-dt / pr.speed_time_constant_s)
             f_motor = T - m_d * (u_free - u0) / dt  # the line force that speed change needs
             f_max = pr.max_line_force_n
-            if abs(f_motor) <= f_max:
+            self.limited = abs(f_motor) > f_max
+            if not self.limited:
                 u1 = u_free
             else:  # torque-limited: semi-implicit against the cable's impedance
                 f_motor = math.copysign(f_max, f_motor)
@@ -311,6 +318,7 @@ class WinchDrive:
         self.winch = Winch(params, system.paid_out, impedance)
         self.total_mass = float(mat.mass_between(0.0, params.capacity_m))
         self.remeshes = 0
+        self.render_steps = 0  # output steps taken in RENDER_STEP_S pieces
         self._l0_prev = float(system.seg_lengths[0])
         self._rate_prev = 0.0
         self._substep: tuple[float, float, float, float, float] | None = None
@@ -333,7 +341,28 @@ class WinchDrive:
         return float(mat.mass_between(self.system.paid_out, self.params.capacity_m))
 
     def step(self) -> StepInfo:
-        """One output step of the winched system."""
+        """One output step of the winched system: while the motor is at its torque limit
+        (the drum renders) in ``ceil(dt / RENDER_STEP_S)`` steps, each with its own drum
+        update, since the drum sees the tension at the start of a step (module docstring)."""
+        integ, w = self.integrator, self.winch
+        dt = integ.dt
+        k = math.ceil(dt / RENDER_STEP_S - 1e-9) if (w.limited and not w.brake) else 1
+        if k <= 1:
+            return self._step()
+        integ.dt = dt / k
+        sub = iters = 0
+        try:
+            for _ in range(k):
+                info = self._step()
+                sub += info.substeps
+                iters += info.newton_iters
+        finally:
+            integ.dt = dt
+        self.render_steps += 1
+        return StepInfo(integ.t, sub, iters)
+
+    def _step(self) -> StepInfo:
+        """One integrator step (of ``integrator.dt``) with the drum advanced before it."""
         s, integ, w = self.system, self.integrator, self.winch
         T = self.drum_tension()
         l1, u1 = w.advance(integ.t, integ.dt, T)
