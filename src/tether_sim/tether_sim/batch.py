@@ -27,6 +27,7 @@ from . import outputs as _outputs
 from .outputs import (
     LOAD_EXTREMES_SIZE,
     anchor_axial_force,
+    anchor_tension,
     anchor_tension_angle,
     axial_component,
     balloon_reference,
@@ -191,8 +192,7 @@ def _accumulate(
     load_extremes(jf, jt, bt, ext)
     for i in range(5):  # axial, shear, torque x, y, z
         _add_range(acc, i, ext[2 * i], ext[2 * i + 1])
-    # the anchor force: joint j0's frame is the world frame
-    _add_value(acc, 5, math.sqrt(jf[0, 0] ** 2 + jf[0, 1] ** 2 + jf[0, 2] ** 2))
+    _add_value(acc, 5, anchor_tension(jf[0]))
     acc[_LAST] = ext[10]
     if ext[10] > limit:
         acc[_OVER] += 1.0

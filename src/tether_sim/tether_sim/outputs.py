@@ -117,9 +117,16 @@ def max_tension(sn: Snapshot, system: System) -> float:
     return max(float(sn.axial_tension.max()), top_tension(sn, system))
 
 
+@njit(cache=True)
+def anchor_tension(force):
+    """Anchor tension [N]: the magnitude of the anchor force (joint j0's frame is the
+    world's). Compiled: batch statistics take it at every step."""
+    return math.sqrt(force[0] * force[0] + force[1] * force[1] + force[2] * force[2])
+
+
 def anchor_tension_angle(force: np.ndarray) -> tuple[float, float]:
     """Anchor tension [N] and its angle from the vertical [deg] (0 for no force)."""
-    ta = float(np.linalg.norm(force))
+    ta = float(anchor_tension(force))
     if ta == 0.0:
         return 0.0, 0.0
     return ta, math.degrees(math.atan2(math.hypot(force[0], force[1]), force[2]))
