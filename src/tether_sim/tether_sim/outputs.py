@@ -163,6 +163,17 @@ def wind_levels(wind: WindField, t: float, z_max_m: float, z_step_m: float = 10.
     return np.column_stack([z, wind.velocity(pts, t)])
 
 
+WIND_OUTPUT_STEP_M = 10.0  # level spacing of the recorded wind profile and wind/cloud [m]
+WIND_OUTPUT_MARGIN_M = 50.0  # they reach this far above the highest body [m]
+
+
+def output_wind_levels(sim: Simulation, t: float) -> np.ndarray:
+    """The wind the simulation uses at ``t``, as recordings and ``wind/cloud`` carry it:
+    rows [z, u, v, w] every 10 m from the ground to 50 m above the highest body."""
+    top = float(sim.state.r[:, 2].max()) + WIND_OUTPUT_MARGIN_M
+    return wind_levels(sim.system.wind, t, top, WIND_OUTPUT_STEP_M)
+
+
 def hull_semi_axes(bp: BalloonParams | None) -> tuple[float, float, float] | None:
     """Semi-axes (a, b, b) [m] of the hull's prolate spheroid (x = nose), or None."""
     if bp is None:

@@ -37,7 +37,7 @@ from .interface import (
     recorded_topics,
     resolve,
 )
-from .outputs import max_tension, wind_levels
+from .outputs import max_tension, output_wind_levels
 from .physics.system import Snapshot
 from .scenario import Scenario, to_dict
 from .simulation import Simulation
@@ -45,7 +45,6 @@ from .telemetry import state_messages, static_transforms
 
 MARKER_PERIOD_S = 0.5  # sim seconds between recorded MarkerArrays
 DIAGNOSTICS_PERIOD_S = 1.0  # sim seconds between recorded diagnostics
-WIND_STEP_M = 10.0  # recorded wind profile level spacing [m]
 
 
 def run_metadata(sc: Scenario, kind: str) -> tuple[dict[str, str], bytes]:
@@ -101,10 +100,9 @@ class RunRecorder:
             self._next_marker = t + MARKER_PERIOD_S
         for topic, msg in state_messages(sim, sn, tension_limit_n=self.limit, markers=markers):
             self.w.write_serialized(resolve(topic), serialize_message(msg), ns)
-        top = float(sim.state.r[:, 2].max()) + 50.0
         self.w.write_serialized(
             resolve(WIND.name),
-            serialize_message(M.wind_profile(wind_levels(sim.system.wind, t, top, WIND_STEP_M))),
+            serialize_message(M.wind_profile(output_wind_levels(sim, t))),
             ns,
         )
         if t >= self._next_diag - 1e-6:

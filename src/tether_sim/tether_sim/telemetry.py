@@ -23,15 +23,13 @@ from .outputs import (
     drum_tension,
     hull_outline,
     hull_semi_axes,
+    output_wind_levels,
     paper_axes,
-    wind_levels,
 )
 from .physics.rotations import quat_to_matrix_np
 from .physics.system import Snapshot
 from .simulation import Simulation
 
-WIND_CLOUD_STEP_M = 10.0  # wind/cloud level spacing [m]
-WIND_CLOUD_MARGIN_M = 50.0  # wind/cloud reaches this far above the highest body [m]
 WIND_CLOUD_SECONDS = 4.0  # wind/cloud draws level z at (u, v) times this [s]
 
 
@@ -121,8 +119,7 @@ def state_messages(
         size = None if semi is None else tuple(2.0 * x for x in semi)
         if semi is not None and sn.balloon_position is not None:
             out.append(('balloon/hull', M.point_cloud(t, balloon_frame, hull_outline(semi))))
-        z_top = float(st.r[:, 2].max()) + WIND_CLOUD_MARGIN_M
-        levels = wind_levels(system.wind, t, z_top, WIND_CLOUD_STEP_M)
+        levels = output_wind_levels(sim, t)
         out.append(('wind/cloud', M.wind_cloud(t, world, levels, WIND_CLOUD_SECONDS)))
         out.append(
             (
