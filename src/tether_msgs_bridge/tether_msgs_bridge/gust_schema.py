@@ -158,20 +158,24 @@ _INF_WORDS = {'inf': _INF, '+inf': _INF, '.inf': _INF, 'infinity': _INF, '+infin
 _INF_WORDS.update({'-' + k.lstrip('+'): -_INF for k in list(_INF_WORDS)})
 
 
+def not_a_number(value: Any, key: str) -> str:
+    """The error text for ``value`` at ``key`` that is not a number (a bool, a string, ...),
+    with a hint for a string that reads as one (YAML 1.1 takes ``1.1e11`` for a string)."""
+    hint = ''
+    if isinstance(value, str):
+        try:
+            float(value)
+            hint = ' (YAML needs a sign in the exponent, e.g. 1.1e+11)'
+        except ValueError:
+            pass
+    return f'{key}: expected a number, got {type(value).__name__} {short_repr(value)}{hint}'
+
+
 def _number(value: Any, key: str, f: GustField) -> float:
     if isinstance(value, str) and value.strip().lower() in _INF_WORDS:
         value = _INF_WORDS[value.strip().lower()]
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        hint = ''
-        if isinstance(value, str):
-            try:
-                float(value)
-                hint = ' (YAML needs a sign in the exponent, e.g. 1.1e+11)'
-            except ValueError:
-                pass
-        raise GustSchemaError(
-            f'{key}: expected a number, got {type(value).__name__} {short_repr(value)}{hint}'
-        )
+        raise GustSchemaError(not_a_number(value, key))
     try:
         x = float(value)
     except OverflowError:  # an integer beyond the float range

@@ -379,17 +379,7 @@ def _convert(value: Any, tp: Any, key: str, md: dict[str, Any]) -> Any:
             if isinstance(value, str) and value.strip().lower() in _INF_WORDS:
                 value = _INF_WORDS[value.strip().lower()]  # to_dict writes 'inf' / '-inf'
             else:
-                hint = ''
-                if isinstance(value, str):
-                    try:
-                        float(value)
-                        hint = ' (YAML needs a sign in the exponent, e.g. 1.1e+11)'
-                    except ValueError:
-                        pass
-                raise ScenarioError(
-                    f'{key}: expected a number, got {type(value).__name__} '
-                    f'{short_repr(value)}{hint}'
-                )
+                raise ScenarioError(G.not_a_number(value, key))
         try:
             value = float(value)
         except OverflowError:  # an integer beyond the float range
