@@ -40,7 +40,6 @@ from rcl_interfaces.msg import (
     ParameterType,
 )
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -51,6 +50,7 @@ from tether_msgs_bridge.mcap_writer import (
     Ros2McapWriter,
     normalize_type_name,
 )
+from tether_msgs_bridge.signals import spin_node
 
 __all__ = ['RecorderNode', 'main', 'subscription_qos']
 
@@ -356,21 +356,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     argv = ['tether-record', *(sys.argv[1:] if argv is None else argv)]
     args = _parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
-    rclpy.init(args=argv)
-    node = None
-    try:
-        node = RecorderNode(parameter_overrides=_overrides(args))
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, FileExistsError, OSError) as exc:
-        print(f'tether-record: {exc}', file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(
+        lambda: RecorderNode(parameter_overrides=_overrides(args)),
+        'tether-record',
+        argv,
+        errors=(ValueError, FileExistsError, OSError),
+    )
 
 
 if __name__ == '__main__':

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable
 from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 
-from .scenario import ScenarioError
+from tether_msgs_bridge.signals import spin_node as bridge_spin_node
 
-SPIN_TIMEOUT_S = 0.1  # longest wait for work before the stop flag is checked again [s]
+from .scenario import ScenarioError
 
 
 def describe(
@@ -24,39 +23,6 @@ def describe(
 
 
 def spin_node(factory: Callable[[], Any], name: str, args: list[str] | None = None) -> int:
-    """The Jazzy main() idiom (ros2/demos), made safe for Ctrl-C and SIGTERM: exit 0 and
-    no traceback whenever the signal comes; a scenario error is reported and exits 2.
-
-    rclpy's own signal handler shuts the context down at once, even in the middle of a
-    callback, which then fails on its next publish ("publisher's context is invalid").
-    Instead SIGINT/SIGTERM only set a flag (:func:`tether_sim.signals.stop_requests`) that
-    is checked between callbacks; the node is destroyed and rclpy shut down after that.
-    """
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    from .signals import stop_requests
-
-    with stop_requests() as stop:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        node = None
-        executor = None
-        try:
-            node = factory()
-            executor = SingleThreadedExecutor()
-            executor.add_node(node)
-            while not stop and rclpy.ok():
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        except ScenarioError as e:
-            print(f'{name}: scenario error: {e}', file=sys.stderr)
-            return 2
-        finally:
-            if executor is not None:
-                executor.shutdown()
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-    return 0
+    """:func:`tether_msgs_bridge.signals.spin_node` for the tether_sim nodes: SIGINT/SIGTERM
+    exit 0 without a traceback; a scenario error is reported and exits 2."""
+    return bridge_spin_node(factory, name, args, errors=(ScenarioError,), what='scenario error')
