@@ -385,3 +385,58 @@ def test_the_wind_node_refuses_a_configuration_the_simulator_would_reject(rclpy_
             context=rclpy_context,
             parameter_overrides=[Parameter('friction_velocity_m_s', value=10.0)],
         )
+
+
+# --- commands and DDS discovery --------------------------------------------------------------
+def test_a_command_published_the_instant_its_publisher_appears_is_handled_once(
+    harness, rclpy_context
+):
+    """The publisher may see the wind node before the wind node has discovered it; a
+    volatile reader drops what is sent in that window (seen under load: tether-gust timed
+    out), the node's transient-local subscription takes it from the publisher's history.
+    In one process discovery is quick and the window rarely opens, so this asserts the
+    part that holds either way: each command answered exactly once, though both
+    subscriptions match the publisher (the race itself: the mid-run gust test under load,
+    docs/ROS.md)."""
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from tether_msgs_bridge import gust as G
+    from tether_msgs_bridge.gust import GustCommand
+
+    h = harness()
+    commands = h.wind.commands
+    for i in range(5):
+        script = Node(f'hasty_script_{i}', context=rclpy_context)
+        try:
+            pub = script.create_publisher(String, G.COMMAND_TOPIC, G.COMMAND_QOS())
+            pub.publish(String(data=GustCommand.cancel(f'hasty-{i}').to_json()))  # no wait
+            assert wait_for(lambda i=i: h.answers(f'hasty-{i}')), f'hasty-{i} was lost'
+        finally:
+            script.destroy_node()
+    h.barrier()
+    assert [len(h.answers(f'hasty-{i}')) for i in range(5)] == [1] * 5
+    assert h.wind.commands == commands + 5 + 1  # (and the barrier)
+
+
+def test_commands_sent_before_the_wind_node_started_are_not_replayed(harness, rclpy_context):
+    """A long-lived script's transient-local publisher keeps its commands; a wind node that
+    starts later receives them as history and ignores them."""
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from tether_msgs_bridge import gust as G
+    from tether_msgs_bridge.gust import GustCommand
+
+    script = Node('old_script', context=rclpy_context)
+    pub = script.create_publisher(String, G.COMMAND_TOPIC, G.COMMAND_QOS())
+    pub.publish(String(data=GustCommand.cancel('from-before').to_json()))
+    h = harness(nodes=(script,))
+    assert wait_for(lambda: h.wind.history_ignored == 1)
+    h.barrier()
+    assert h.answers('from-before') == []
+    assert h.wind.commands == 1  # the barrier
+    pub.publish(String(data=GustCommand.cancel('from-now').to_json()))
+    assert wait_for(lambda: h.answers('from-now'))
+    h.barrier()
+    assert len(h.answers('from-now')) == 1 and h.wind.history_ignored == 1

@@ -367,3 +367,77 @@ def test_tether_record_stamps_wall_time_by_default_and_sim_time_on_request():
     assert 'use_sim_time' not in default  # the node clock: wall time at receipt
     sim = {p.name: p.value for p in _overrides(_parse_args(['-o', 'x.mcap', '--sim-time']))}
     assert sim['use_sim_time'] is True
+
+
+def _spin_until(executor: Any, cond: Any, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        executor.spin_once(timeout_sec=0.05)
+    return cond()
+
+
+def test_recorder_takes_publishers_that_appear_later_with_incompatible_qos(
+    rclpy_context: Context, tmp_path: Path
+) -> None:
+    """The topic is subscribed transient local for its first (latched) publisher; a volatile
+    publisher (as ``ros2 topic pub``) and a best-effort one that appear later are recorded
+    too, and every message once, although two subscriptions then deliver the first
+    publisher's messages."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import String
+
+    from tether_msgs_bridge.recorder_node import RecorderNode
+
+    topic = f'/rec_{uuid.uuid4().hex[:8]}/commands'
+    output = tmp_path / 'mixed.mcap'
+    talker = Node('mixed_qos_talker', context=rclpy_context)
+    latched = talker.create_publisher(
+        String, topic, QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    )
+    latched.publish(String(data='latched 0'))
+    recorder = RecorderNode(
+        context=rclpy_context,
+        parameter_overrides=[
+            Parameter('output', value=str(output)),
+            Parameter('topics', value=[topic]),
+            Parameter('discovery_period_s', value=0.05),
+        ],
+    )
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(recorder)
+    ex.add_node(talker)
+    try:
+        assert _spin_until(ex, lambda: recorder.message_count == 1, STARTUP_TIMEOUT_S)
+        assert recorder._sub_qos[topic].durability == DurabilityPolicy.TRANSIENT_LOCAL
+        plain = talker.create_publisher(String, topic, 10)
+        assert _spin_until(ex, lambda: plain.get_subscription_count() >= 1, STARTUP_TIMEOUT_S)
+        lossy = talker.create_publisher(
+            String, topic, QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        )
+        assert _spin_until(ex, lambda: lossy.get_subscription_count() >= 1, STARTUP_TIMEOUT_S)
+        assert latched.get_subscription_count() >= 2  # both subscriptions match it
+        sent = ['latched 0']
+        for i in range(1, 6):
+            for name, pub in (('latched', latched), ('plain', plain), ('lossy', lossy)):
+                sent.append(f'{name} {i}')
+                pub.publish(String(data=sent[-1]))
+            ex.spin_once(timeout_sec=0.01)
+        assert _spin_until(ex, lambda: recorder.message_count >= len(sent), STARTUP_TIMEOUT_S)
+        # a duplicate would arrive with its original: give any straggler a moment
+        _spin_until(ex, lambda: recorder.message_count > len(sent), 0.5)
+        assert recorder._dedupe[topic].duplicates >= 5  # the latched publisher's, twice each
+    finally:
+        ex.shutdown()
+        recorder.destroy_node()
+        talker.destroy_node()
+    with output.open('rb') as f:
+        got = [
+            deserialize_message(m.data, String).data for _, _, m in make_reader(f).iter_messages()
+        ]
+    assert sorted(got) == sorted(sent)

@@ -162,6 +162,8 @@ def test_live_run_with_a_mid_run_gust_records_commands_and_answers(tmp_path, rcl
 
     from tether_msgs_bridge.gust import GustCommand
     from tether_sim.interface import WIND
+    from tether_sim.scenario import load
+    from tether_sim.simulation import build_wind
 
     rec = tmp_path / 'live.mcap'
     live = subprocess.Popen(
@@ -192,16 +194,21 @@ def test_live_run_with_a_mid_run_gust_records_commands_and_answers(tmp_path, rcl
     ex = SingleThreadedExecutor(context=rclpy_context)
     ex.add_node(node)
 
+    def u500(p: np.ndarray) -> float:
+        return float(np.interp(500.0, p[:, 0], p[:, 1]))
+
+    # The baseline is the mean wind itself, not the first profile received: the profile
+    # topic keeps one latched message, and on a loaded host the first one this node takes
+    # may already carry the gust (it did: 23.18 = 15.18 + 8 m/s, and the test waited
+    # for +8 on top of that).
+    u_mean = float(build_wind(load('case_b')).velocity(np.array([[0.0, 0.0, 500.0]]), 0.0)[0, 0])
+
     def gust_on_for(n_more: int) -> bool:
         # the +8 m/s gust at 500 m is fully on in the last n_more profiles
         ex.spin_once(timeout_sec=0.05)
-        if len(winds) < n_more + 1:
+        if len(winds) < n_more:
             return False
-
-        def u500(p: np.ndarray) -> float:
-            return float(np.interp(500.0, p[:, 0], p[:, 1]))
-
-        return all(abs(u500(p) - u500(winds[0]) - 8.0) < 1e-6 for p in winds[-n_more:])
+        return all(abs(u500(p) - u_mean - 8.0) < 1e-6 for p in winds[-n_more:])
 
     try:
         gust = subprocess.run(
@@ -239,6 +246,7 @@ def test_live_run_with_a_mid_run_gust_records_commands_and_answers(tmp_path, rcl
         # the gust arrives in the wind
         assert _wait_for(lambda: gust_on_for(20), 60), (
             len(winds),
+            u_mean,
             [
                 float(np.interp(500.0, p[:, 0], p[:, 1]))
                 for p in winds[:: max(1, len(winds) // 10)]

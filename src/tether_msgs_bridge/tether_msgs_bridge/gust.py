@@ -43,9 +43,10 @@ from .gust_schema import (  # noqa: F401 - re-exported: the one schema definitio
 
 def COMMAND_QOS(latched: bool = True) -> Any:  # noqa: N802 - an rclpy QoSProfile, built lazily
     """QoS of the command topic: reliable, keep last :data:`QUEUE_DEPTH`. Publishers are
-    transient-local, so a recorder that matches a moment late still receives the command;
-    the wind node subscribes volatile (``latched=False``) so a restarted wind node never
-    replays old commands."""
+    transient-local, so a recorder or wind node that matches a moment late still receives
+    the command. The wind node subscribes both ways (``latched=False`` matches volatile
+    publishers too) and ignores history older than its start, so a restarted wind node
+    never replays old commands (:mod:`tether_sim.wind_node`)."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(

@@ -8,7 +8,11 @@ appear later are recorded from then on. For each topic the subscription adapts t
 the publishers offer, as rosbag2 does: reliable if every publisher is reliable (else best
 effort), transient local if every publisher is (else volatile), so latched messages sent
 before the recorder started arrive too. The publishers' profiles are stored as the
-channel's ``offered_qos_profiles``, for playback.
+channel's ``offered_qos_profiles``, for playback. A publisher that appears later with a
+profile the subscription cannot match (a volatile ``ros2 topic pub`` on a topic subscribed
+transient local, a best-effort one on a reliable subscription), which rosbag2 would miss,
+gets a second, volatile (and if need be best-effort) subscription on the topic; messages
+both deliver are written once (:mod:`tether_msgs_bridge.dedupe`).
 
 Each message gets ``log_time`` = the node's clock when received (simulation time under
 ``use_sim_time``) and ``publish_time`` = the middleware's source timestamp. The file is
@@ -40,10 +44,18 @@ from rcl_interfaces.msg import (
     ParameterType,
 )
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import QoSRequestedIncompatibleQoSInfo, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSPolicyKind,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 
+from tether_msgs_bridge.dedupe import Deduplicator
 from tether_msgs_bridge.mcap_writer import (
     DEFAULT_CHUNK_SIZE,
     QosProfile,
@@ -189,6 +201,12 @@ class RecorderNode(Node):
         self.output = path
         self._writer = Ros2McapWriter(path, chunk_size=chunk_size, compression=compression)
         self._recording_subs: dict[str, Any] = {}
+        self._sub_qos: dict[str, QoSProfile] = {}
+        self._msg_class: dict[str, Any] = {}
+        # a second subscription per topic where a publisher's offer did not match the first
+        self._fallback_subs: dict[str, Any] = {}
+        self._fallback_qos: dict[str, QoSProfile] = {}
+        self._dedupe: dict[str, Deduplicator] = {}
         self._skipped: set[str] = set()
         # wall-clock timers: under use_sim_time the node clock stands still until /clock
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -247,9 +265,7 @@ class RecorderNode(Node):
             self._skipped.add(topic)
             return
         qos = subscription_qos([p.qos_profile for p in publishers])
-        self._recording_subs[topic] = self.create_subscription(
-            msg_class, topic, functools.partial(self._on_message, topic), qos, raw=True
-        )
+        self._record(topic, msg_class, qos)
         self.get_logger().info(
             f'recording {topic} [{msg_type}] ({qos.reliability.name.lower()}, '
             f'{qos.durability.name.lower()}; {len(publishers)} publisher(s))'
@@ -262,6 +278,9 @@ class RecorderNode(Node):
         publish_time = int(info.get('source_timestamp', 0) or 0) if info else 0
         if self._writer.closed:
             return
+        dedupe = self._dedupe.get(topic)
+        if dedupe is not None and not dedupe.first(info, data):
+            return  # the other subscription of this topic wrote it
         self._writer.write_serialized(
             topic, data, log_time, publish_time if publish_time > 0 else log_time
         )
@@ -278,8 +297,63 @@ class RecorderNode(Node):
             return
         msg_class = _message_class(msg_type)
         self._writer.add_topic(topic, msg_type, [QosProfile.from_rclpy(qos)])
-        self._recording_subs[topic] = self.create_subscription(
-            msg_class, topic, functools.partial(self._on_message, topic), qos, raw=True
+        self._record(topic, msg_class, qos)
+
+    def _record(self, topic: str, msg_class: Any, qos: QoSProfile) -> None:
+        """The (first) recording subscription of ``topic``."""
+        self._msg_class[topic] = msg_class
+        self._sub_qos[topic] = qos
+        self._recording_subs[topic] = self._raw_subscription(topic, msg_class, qos)
+
+    def _raw_subscription(self, topic: str, msg_class: Any, qos: QoSProfile) -> Any:
+        events = SubscriptionEventCallbacks(
+            incompatible_qos=functools.partial(self._on_incompatible, topic)
+        )
+        return self.create_subscription(
+            msg_class,
+            topic,
+            functools.partial(self._on_message, topic),
+            qos,
+            raw=True,
+            event_callbacks=events,
+        )
+
+    def _on_incompatible(self, topic: str, info: QoSRequestedIncompatibleQoSInfo) -> None:
+        """A publisher of ``topic`` offers what a recording subscription cannot match:
+        subscribe (again) so that it matches every publisher (volatile; best effort if the
+        offer is, or a publisher is, best effort); written messages stay unique."""
+        try:
+            self._add_fallback(topic, QoSPolicyKind(int(info.last_policy_kind)))
+        except Exception as exc:  # noqa: BLE001 - a callback must never stop the recorder
+            self.get_logger().error(f'{topic}: could not resubscribe for a new publisher: {exc}')
+
+    def _add_fallback(self, topic: str, policy: QoSPolicyKind) -> None:
+        if self._writer.closed or topic not in self._recording_subs:
+            return
+        current = self._fallback_qos.get(topic, self._sub_qos[topic])
+        publishers = self.get_publishers_info_by_topic(topic)
+        reliable = (
+            current.reliability == ReliabilityPolicy.RELIABLE
+            and policy != QoSPolicyKind.RELIABILITY
+            and all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
+        )
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=SUBSCRIPTION_DEPTH,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.VOLATILE,
+        )
+        if topic in self._fallback_qos and self._fallback_qos[topic] == qos:
+            return  # it matches already (another event for the same publisher)
+        self._dedupe.setdefault(topic, Deduplicator())
+        old = self._fallback_subs.get(topic)
+        self._fallback_subs[topic] = self._raw_subscription(topic, self._msg_class[topic], qos)
+        self._fallback_qos[topic] = qos
+        if old is not None:  # the new one is up first: nothing is missed in between
+            self.destroy_subscription(old)
+        self.get_logger().info(
+            f'{topic}: a publisher offers an incompatible {policy.name.lower()}; also '
+            f'recording it {qos.reliability.name.lower()}, volatile (each message once)'
         )
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
@@ -307,9 +381,10 @@ class RecorderNode(Node):
             print(f'[{self.get_name()}] {text}', file=sys.stderr)
 
     def destroy_node(self) -> None:
-        for sub in self._recording_subs.values():
+        for sub in (*self._recording_subs.values(), *self._fallback_subs.values()):
             self.destroy_subscription(sub)
         self._recording_subs.clear()
+        self._fallback_subs.clear()
         self.close()
         super().destroy_node()
 

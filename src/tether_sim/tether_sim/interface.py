@@ -144,7 +144,8 @@ GUST_COMMAND = Topic(
     G.COMMAND_TOPIC,
     'std_msgs/msg/String',
     G.COMMAND_QOS(latched=False),
-    'gust command (JSON, schema `tether_sim/gust_command` v1); publishers are transient-local',
+    'gust command (JSON, schema `tether_sim/gust_command` v1); publishers are transient-local; '
+    'the wind node subscribes volatile and transient-local (each command once)',
 )
 GUST_STATUS = Topic(
     G.STATUS_TOPIC,

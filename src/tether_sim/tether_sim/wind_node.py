@@ -9,6 +9,14 @@ active gusts are added on top. Gust commands arrive on ``/wind/gust_command`` an
 answered on ``/wind/gust_status`` (JSON schema: :mod:`tether_msgs_bridge.gust`); gusts are
 validated exactly as a scenario's ``wind.gusts`` entries.
 
+Commands are subscribed twice, volatile (which matches every publisher, ``ros2 topic pub``
+included) and transient local: a volatile reader drops a command that its publisher sent
+before the reader had discovered the publisher (the publisher may see the wind node first;
+under load this lasted seconds and the command was lost), and the transient-local reader
+receives it from the publisher's history. Each command is handled once
+(:mod:`tether_msgs_bridge.dedupe`), and history sent before this node started is ignored
+(by its source timestamp: a restarted wind node never replays old commands).
+
 Between levels the simulator interpolates linearly; the node adds levels 1 cm either side
 of every active gust band edge so a band's edge stays sharp, as in the batch model.
 
@@ -32,12 +40,14 @@ from typing import Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, String
 
 from tether_msgs_bridge import gust as G
 from tether_msgs_bridge import messages as M
+from tether_msgs_bridge.dedupe import Deduplicator
 
 from .interface import RELIABLE, WIND
 from .node_util import describe as _desc
@@ -58,6 +68,8 @@ class WindNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('wind', **kwargs)
+        # commands sent before now (source time, wall clock) are history: never replayed
+        self._started_ns = time.time_ns()
         # simulation time by default; the command line (-p use_sim_time:=false), a params
         # file or the caller's overrides decide otherwise (rclpy keeps them all in one place)
         if 'use_sim_time' not in self._parameter_overrides:
@@ -199,6 +211,7 @@ class WindNode(Node):
 
         # bookkeeping (reported on /diagnostics)
         self.commands = 0
+        self.history_ignored = 0  # commands a publisher kept from before this node started
         self.accepted = 0
         self.rejected = 0
         self.rate_limited = 0
@@ -215,14 +228,29 @@ class WindNode(Node):
         self._last_refusal_log = -math.inf
         self._refusals_logged = 0
 
+        # The command subscriptions come before the status publisher: a client that sees
+        # the status publisher (GustClient.wait_for_wind_node) then knows they exist. (It
+        # also sees the recorder's command subscription, which can come first: a command
+        # sent then reaches the transient-local subscription as history, which is why
+        # history counts from the node's start.)
+        self._dedupe = Deduplicator(window=2 * G.QUEUE_DEPTH)  # both queues full, apart
+        self.sub = self.create_subscription(
+            String, G.COMMAND_TOPIC, self._on_command, G.COMMAND_QOS(latched=False)
+        )
+        # volatile publishers cannot match this one (the other matches them): no warning
+        quiet = SubscriptionEventCallbacks(incompatible_qos=lambda _info: None)
+        self.sub_latched = self.create_subscription(
+            String,
+            G.COMMAND_TOPIC,
+            self._on_latched_command,
+            G.COMMAND_QOS(latched=True),
+            event_callbacks=quiet,
+        )
         self.pub = self.create_publisher(Float64MultiArray, gp('profile_topic').value, WIND.qos)
         self.pub_status = self.create_publisher(String, G.STATUS_TOPIC, G.STATUS_QOS())
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
         ns = self.get_namespace().strip('/')
         self.status_prefix = f'{ns}/tether_sim' if ns else 'tether_sim'
-        self.sub = self.create_subscription(
-            String, G.COMMAND_TOPIC, self._on_command, G.COMMAND_QOS(latched=False)
-        )
         self.timer = self.create_timer(1.0 / gp('publish_rate_hz').value, self._on_timer)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_timer = self.create_timer(
@@ -369,6 +397,7 @@ class WindNode(Node):
         values = {
             'active_gusts': len(self.gusts),
             'commands': self.commands,
+            'old_commands_ignored': self.history_ignored,
             'accepted': self.accepted,
             'rejected': self.rejected,
             'rate_limited': self.rate_limited,
@@ -417,7 +446,16 @@ class WindNode(Node):
                 + (f' (and {more} more refused in the last second)' if more > 0 else '')
             )
 
-    def _on_command(self, msg: String) -> None:
+    def _on_latched_command(self, msg: String, info: dict[str, Any]) -> None:
+        if int((info or {}).get('source_timestamp') or 0) < self._started_ns:
+            self.history_ignored += 1  # sent before this node started: not a command to it
+            return
+        self._on_command(msg, info)
+
+    def _on_command(self, msg: String, info: dict[str, Any]) -> None:
+        # (info required: rclpy passes it only to callbacks that cannot take one argument)
+        if not self._dedupe.first(info, msg.data):
+            return  # the other subscription delivered it
         self.commands += 1
         self._answered = False
         self._answer_id = ''
