@@ -267,3 +267,34 @@ def test_gusty_wind_stays_finite_with_the_extreme_gusts():
     pts = np.array([[0.0, 0.0, z] for z in (0.0, 300.0, 1e5)])
     for t in TIMES:
         assert np.isfinite(w.velocity(pts, t)).all(), t
+
+
+@pytest.mark.parametrize(
+    'name, overrides',
+    [
+        ('case_c', []),
+        ('case_c', ['system.tether.axial_model=tension_only']),
+        ('cantilever_100m', []),
+    ],
+)
+def test_joint_loads_kernel_gives_the_force_assemblys_joint_loads_to_the_bit(name, overrides):
+    # kernels.joint_loads repeats forces' chain pass without the loads that do not enter
+    # the joints; a moving bottom segment (a winch's line speed) included
+    from tether_sim.scenario import load
+    from tether_sim.simulation import Simulation
+
+    sim = Simulation(load(name, ['system.tether.n_segments=12', *overrides]))
+    for _ in range(60):  # the gust's onset: slack lines, swinging segments
+        sim.step()
+    s, st = sim.system, sim.state
+    for rate in (0.0, 0.7):
+        s.sp[K.SP_LBOT_RATE] = rate
+        s.snapshot(st, sim.t)  # forces() into s.jf, s.jt, s.bt
+        want = [a.copy() for a in (s.jf, s.jt, s.bt)]
+        for a in (s.jf, s.jt, s.bt):
+            a[:] = np.nan
+        got = s.joint_loads(st)
+        n = 3 if s.has_balloon else 2  # no bridle, no tensions to compare
+        for g, w in zip(got[:n], want[:n], strict=True):
+            assert np.array_equal(g, w)
+    assert np.abs(want[0][:, 2]).max() > 0

@@ -328,6 +328,73 @@ def forces(
         set_row3(F, b, rot_t(mat3(Rw, b), row3(Tw, b)), 3)
 
 
+@njit(cache=True, fastmath=CONTRACT)
+def joint_loads(r, q, v, w, n_seg, sp, jK, jC, att, l0, lk, lc, jf, jt, bt):
+    """The joint forces and torques ``jf``, ``jt`` (N, 3) and the bridle tensions ``bt``
+    of :func:`forces` at one state, alone: the same chain pass with the same operations
+    in the same order (so the same numbers, to the last bit), without the bodies' own
+    loads, the air, the balloon's aerodynamics or the generalised forces, which they do
+    not depend on. About a third of :func:`forces`' cost: what the per-step statistics
+    of a run need."""
+    L = sp[SP_L]
+    top = (0.0, 0.0, 0.5 * L)
+    bot = (0.0, 0.0, -0.5 * L)
+    zero = (0.0, 0.0, 0.0)
+    slack = sp[SP_TENSION_ONLY] > 0.0
+    Ra, qa, ra, va, wa, sa = IDENTITY, QUAT_IDENTITY, zero, zero, zero, zero
+    qb = row4(q, 0)
+    Rb = quat_matrix(qb)
+    rb = row3(r, 0)
+    vb = row3(v, 0)
+    wb = rot(Rb, row3(w, 0))
+    L0 = sp[SP_LBOT]
+    half_rate = scale(column(Rb, 2), 0.5 * sp[SP_LBOT_RATE])
+    f, t, _, _, _ = joint_wrench(
+        Ra,
+        qa,
+        ra,
+        va,
+        wa,
+        sa,
+        Rb,
+        qb,
+        rb,
+        sub(vb, half_rate),
+        wb,
+        (0.0, 0.0, -0.5 * L0),
+        row6(jK, 0),
+        row6(jC, 0),
+        False,
+    )
+    set_row3(jf, 0, f)
+    set_row3(jt, 0, t)
+    Ra, qa, ra, va, wa, sa = Rb, qb, rb, add(vb, half_rate), wb, (0.0, 0.0, 0.5 * L0)
+    for j in range(1, n_seg):
+        qb = row4(q, j)
+        Rb = quat_matrix(qb)
+        rb = row3(r, j)
+        vb = row3(v, j)
+        wb = rot(Rb, row3(w, j))
+        f, t, _, _, _ = joint_wrench(
+            Ra, qa, ra, va, wa, sa, Rb, qb, rb, vb, wb, bot, row6(jK, j), row6(jC, j), slack
+        )
+        set_row3(jf, j, f)
+        set_row3(jt, j, t)
+        Ra, qa, ra, va, wa, sa = Rb, qb, rb, vb, wb, top
+    if sp[SP_HAS_BALLOON] > 0.0:
+        Pc = add(ra, rot(Ra, sa))
+        nb = n_seg
+        Rn = quat_matrix(row4(q, nb))
+        rb = row3(r, nb)
+        vb = row3(v, nb)
+        wb = rot(Rn, row3(w, nb))
+        vC = add(va, cross(wa, sub(Pc, ra)))
+        for k in range(att.shape[0]):
+            arm = rot(Rn, row3(att, k))
+            T, _ = line_tension(add(rb, arm), add(vb, cross(wb, arm)), Pc, vC, l0[k], lk[k], lc[k])
+            bt[k] = T
+
+
 @njit(cache=True)
 def masked_wind(u, mask, out):
     """``out = u * mask`` row by row (the bodies that feel the wind); False if ``u`` holds a

@@ -267,7 +267,6 @@ class System:
         self.jt = np.zeros((n, 3))
         self.bt = np.zeros(len(self.l0))
         self.aux = np.zeros(K.AUX_SIZE)
-        self._still: tuple[np.ndarray, ...] | None = None  # work arrays of joint_loads
 
     # ----------------------------------------------------------------------------------
     @property
@@ -390,42 +389,26 @@ class System:
         """Joint forces, joint torques (N, 3) and bridle tensions at ``state``, as in
         :meth:`snapshot` (the same arrays, the same numbers) without the rest of it.
 
-        They depend on the bodies' motion alone, not on the air, so no wind is evaluated;
-        the other outputs of the force assembly go to work arrays of their own.
+        They depend on the bodies' motion alone, not on the air, so no wind is evaluated
+        (:func:`.kernels.joint_loads`: the force assembly's chain pass without the loads
+        they do not depend on).
         """
-        B = self.n_bodies
-        if self._still is None:
-            self._still = (
-                np.zeros((B, 3)),
-                np.zeros((B, 6)),
-                np.zeros((B, 3, 3)),
-                np.zeros((B, 3)),
-                np.zeros(K.AUX_SIZE),
-            )
-        wind, F, Rw, Tw, aux = self._still
-        K.forces(
+        K.joint_loads(
             state.r,
             state.q,
             state.v,
             state.w,
-            wind,
             self.n_seg,
             self.sp,
-            self.diam,
-            self.mass,
             self.jK,
             self.jC,
             self.att,
             self.l0,
             self.lk,
             self.lc,
-            F,
-            Rw,
-            Tw,
             self.jf,
             self.jt,
             self.bt,
-            aux,
         )
         return self.jf, self.jt, self.bt
 
@@ -630,7 +613,6 @@ class System:
             self.Tw = np.zeros((B, 3))
             self.jf = np.zeros((n, 3))
             self.jt = np.zeros((n, 3))
-            self._still = None
         self.seg_lengths = a['lengths']
         self.diam[:] = a['diam']
         self.mass[:n] = a['mass']
