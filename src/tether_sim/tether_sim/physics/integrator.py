@@ -17,9 +17,10 @@ The unknowns are the new velocities ``V+`` (6 per body). Newton's matrix
 ``M - gamma dF/dV - gamma^2 dF/dx`` is block-tridiagonal along the chain; it is built by
 coloured finite differences (18 residual calls) as three block diagonals, factorised
 once by block LU (:mod:`.blocktri`) and reused across steps while Newton converges
-quickly (scipy BDF's strategy). The Newton iteration itself runs compiled
-(:func:`.newton.iterate`); the wind is evaluated once per step, at the predicted
-positions. Newton stops when the estimated error left after an update is below the
+quickly (scipy BDF's strategy). The step's set-up and the Newton iteration with the
+new state run compiled, one call each (:func:`.newton.begin_step`,
+:func:`.newton.attempt`); between them the wind is evaluated once per step, at the
+predicted positions. Newton stops when the estimated error left after an update is below the
 tolerance: from the second iteration on with the contraction rate it measures, after the
 first one (for at most ``RATE_TRUST`` steps in a row, then a step measures again) with
 the rate recent steps measured with the same matrix, as CVODE does, asking for half the
@@ -280,36 +281,46 @@ class BDF2Integrator:
         gamma = beta * h
         t1 = self.t + h
         Vn, Vp, V = self._V, self._Vp, self._Vn
-        hist = (self._r_t, st.q, self._xi_t, self._V_t)
+        r_t, xi_t, V_t = self._r_t, self._xi_t, self._V_t
         NW.begin_step(
             a1, a2, c0, c1, gamma, st.r, st.q, Vn, pv.r, self._dq, Vp,
-            self._r_t, self._xi_t, self._V_t, V, self._r, self._q,
+            r_t, xi_t, V_t, V, self._r, self._q,
         )  # fmt: skip
         # the wind of this step, at the predicted positions
         wind = s.wind_at(self._r, t1)
 
+        # the next state, written by the attempt that converges (users keep references to
+        # a state, so each step's is a fresh one)
+        B = s.n_bodies
+        new = State(np.empty((B, 3)), np.empty((B, 4)), np.empty((B, 3)), np.empty((B, 3)))
+        dq = self._dq_spare
         fresh = False
+        have_positions = True  # _r, _q hold the positions of V (until a residual elsewhere)
         Vc = self._Vc
+        counters = self.counters
         for _attempt in range(2):
             if not self._have_lu or self._refresh or abs(gamma - self._lu_gamma) > 1e-14 * gamma:
                 if not self._jacobian(V, gamma, wind):
                     return False, 'singular Newton matrix', 0
                 fresh = True
+                have_positions = False
             Vc[:] = V
             # the rate estimate may stop Newton after one iteration for RATE_TRUST steps in
             # a row; then a step measures the rate again
             first_stop = FIRST_STOP if self._unmeasured < RATE_TRUST else 0.0
-            status, it, rate, est = NW.iterate(
-                Vc, *hist, gamma, wind, *self._newton_args,
-                self._rate_est, RATE_DECAY, first_stop, *self._newton_work,
+            status, it, rate, est, kind, body, value = NW.attempt(
+                Vc, r_t, st.q, xi_t, V_t, gamma, wind, *self._newton_args,
+                self._rate_est, RATE_DECAY, first_stop, have_positions, *self._newton_work,
+                new.r, new.q, new.v, new.w, dq, SPEED_LIMIT,
             )  # fmt: skip
+            have_positions = False
             if rate >= 0.0:  # measured (two iterations or more)
                 self._rate_est = est
                 self._unmeasured = 0
             else:
                 self._unmeasured += 1
-            self.counters.nfev += it
-            self.counters.newton_iters += it
+            counters.nfev += it
+            counters.newton_iters += it
             if rate > SLOW_RATE:
                 self._refresh = True
             if status == NW.CONVERGED:
@@ -325,28 +336,22 @@ class BDF2Integrator:
         else:  # pragma: no cover - loop always breaks or returns
             return False, msg, it
 
-        # accept
-        B = s.n_bodies
-        new = State(np.empty((B, 3)), np.empty((B, 4)), np.empty((B, 3)), np.empty((B, 3)))
-        dq = self._dq_spare
-        kind, body, value = NW.finish_step(
-            Vc, self._r_t, st.q, self._xi_t, gamma, new.r, new.q, new.v, new.w, dq, SPEED_LIMIT
-        )
+        # accept (the attempt wrote the new state and this step's rotation vectors)
         if kind != 0:
             self._fail(kind, body, value, t1)
         # the velocity and history buffers rotate: V- -> spare, V -> V-, V+ -> V
         self._Vc, self._Vp, self._V = Vp, Vn, Vc
         self._dq, self._dq_spare = dq, self._dq
-        self._V_t, self._acc_V_t = self._acc_V_t, self._V_t
+        self._V_t, self._acc_V_t = self._acc_V_t, V_t
         self._acc_gamma = gamma
         self.prev = st
         self.state = new
         self.h_prev = h
         self.t = t1
         self.last_wind = wind
-        self.counters.steps += 1
+        counters.steps += 1
         if s.aux[K.AUX_OUT_OF_RANGE] > 0:
-            self.counters.aero_out_of_range += 1
+            counters.aero_out_of_range += 1
         return True, '', it
 
     def _fail(self, kind: int, b: int, value: float, t: float) -> None:

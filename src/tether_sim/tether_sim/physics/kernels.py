@@ -402,9 +402,72 @@ def residual(
     ``F_add = -sigma_b M r''`` does, and ``J`` including the added rotational inertia. There
     is deliberately no Munk moment ``v_b x A v_b``: the steady part of it is inside the
     measured pitch-moment fit for the air-relative flow, and a ground-relative one makes the
-    balloon tumble in a wind (MODEL.md). ``r``, ``q`` receive the positions.
+    balloon tumble in a wind (MODEL.md). ``r``, ``q`` receive the positions
+    (:func:`advance`); :func:`residual_at` is the rest, from given positions.
     """
     advance(V, r_t, q_n, xi_t, gamma, r, q)
+    residual_at(
+        V,
+        V_t,
+        gamma,
+        wind,
+        n_seg,
+        sp,
+        diam,
+        mass,
+        inertia,
+        madd,
+        jK,
+        jC,
+        att,
+        l0,
+        lk,
+        lc,
+        G,
+        r,
+        q,
+        F,
+        Rw,
+        Tw,
+        jf,
+        jt,
+        bt,
+        aux,
+    )
+
+
+@njit(cache=True, fastmath=CONTRACT)
+def residual_at(
+    V,
+    V_t,
+    gamma,
+    wind,
+    n_seg,
+    sp,
+    diam,
+    mass,
+    inertia,
+    madd,
+    jK,
+    jC,
+    att,
+    l0,
+    lk,
+    lc,
+    G,
+    r,
+    q,
+    F,
+    Rw,
+    Tw,
+    jf,
+    jt,
+    bt,
+    aux,
+):
+    """:func:`residual` from the positions ``r``, ``q`` of ``V``, already computed
+    (:func:`advance`): the Newton iteration's first residual is at the predictor, whose
+    positions the step's set-up has computed for the wind."""
     forces(
         r,
         q,

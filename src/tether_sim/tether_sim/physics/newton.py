@@ -4,7 +4,11 @@
 and retries in Python; everything it does per Newton iteration is here, in numba, so an
 iteration is one residual (:func:`.kernels.residual`), one block-tridiagonal solve
 (:func:`.blocktri.solve`) and the convergence test, with no Python or LAPACK call in
-between. The formulas (docs/MODEL.md, Solver; the integrator's docstring):
+between. A step is two compiled calls: :func:`begin_step` (history, predictor and the
+predicted positions, where the integrator then evaluates the step's wind) and
+:func:`attempt`, which runs :func:`iterate` and, once it has converged, :func:`finish_step`
+(the new state); a failed attempt leaves the state to the integrator's retry. The
+formulas (docs/MODEL.md, Solver; the integrator's docstring):
 
 * history  ``r~ = a1 r - a2 r-``, ``xi~ = -a2 log(q^-1 q-)``, ``V~ = a1 V - a2 V-``
 * unknowns ``V+``; positions ``r+ = r~ + gamma v+``, ``q+ = q exp(xi~ + gamma w+)``
@@ -19,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from .blocktri import solve
-from .kernels import advance, residual
+from .kernels import advance, residual_at
 
 CONVERGED = 0
 NON_FINITE = 1  # the residual or the update holds a NaN or an infinity
@@ -102,6 +106,7 @@ def iterate(
     rate_est,
     rate_decay,
     first_stop,
+    have_positions,
     G,
     dV,
     r,
@@ -116,17 +121,19 @@ def iterate(
 ):
     """Newton's iteration for the velocities ``V`` (B, 6) of one step, in place.
 
-    Each iteration evaluates the residual at ``V`` (``r``, ``q`` receive the positions),
-    solves ``A dV = -G`` with the factors of :func:`.blocktri.factor` and adds ``dV``.
-    With ``d = max |dV| / (atol + rtol |V|)`` (per degree of freedom, ``atol`` (6,)
-    [m/s, rad/s] per body) it has converged when ``d < 1``, or when the error estimated to
-    remain after the update, ``rate / (1 - rate) d`` for the contraction rate ``rate``, is
-    below 1: from the second iteration on with the rate it measures, ``d / d_prev``; at the
-    first one with ``rate_est``, the rate recent steps measured with the same matrix (as
-    CVODE's nonlinear solver does; 1, i.e. none, after a new matrix), and below
-    ``first_stop`` instead of 1 (0 disables this first-iteration stop). The estimate it
-    hands on is ``max(rate_decay rate_est, rate)`` of every measured rate, so it falls
-    slowly and rises at once. It gives up when ``rate >= divergence_rate``.
+    Each iteration evaluates the residual at ``V`` (``r``, ``q`` receive the positions; with
+    ``have_positions`` the first iteration takes them as they are, the positions of ``V``
+    that :func:`begin_step` computed), solves ``A dV = -G`` with the factors of
+    :func:`.blocktri.factor` and adds ``dV``. With ``d = max |dV| / (atol + rtol |V|)`` (per
+    degree of freedom, ``atol`` (6,) [m/s, rad/s] per body) it has converged when ``d < 1``,
+    or when the error estimated to remain after the update, ``rate / (1 - rate) d`` for the
+    contraction rate ``rate``, is below 1: from the second iteration on with the rate it
+    measures, ``d / d_prev``; at the first one with ``rate_est``, the rate recent steps
+    measured with the same matrix (as CVODE's nonlinear solver does; 1, i.e. none, after a
+    new matrix), and below ``first_stop`` instead of 1 (0 disables this first-iteration
+    stop). The estimate it hands on is ``max(rate_decay rate_est, rate)`` of every measured
+    rate, so it falls slowly and rises at once. It gives up when
+    ``rate >= divergence_rate``.
 
     Returns ``(status, iterations, largest measured rate (-1 when it stopped after one
     iteration), rate estimate)`` with status ``CONVERGED``, ``NON_FINITE``, ``DIVERGING``
@@ -137,11 +144,10 @@ def iterate(
     rate_max = -1.0
     est = rate_est
     for it in range(maxiter):
-        residual(
+        if it > 0 or not have_positions:
+            advance(V, r_t, q_n, xi_t, gamma, r, q)
+        residual_at(
             V,
-            r_t,
-            q_n,
-            xi_t,
             V_t,
             gamma,
             wind,
@@ -200,6 +206,115 @@ def iterate(
             return CONVERGED, it + 1, rate_max, est
         d_old = d
     return NO_CONVERGENCE, maxiter, rate_max, est
+
+
+@njit(cache=True)
+def attempt(
+    V,
+    r_t,
+    q_n,
+    xi_t,
+    V_t,
+    gamma,
+    wind,
+    n_seg,
+    sp,
+    diam,
+    mass,
+    inertia,
+    madd,
+    jK,
+    jC,
+    att,
+    l0,
+    lk,
+    lc,
+    lo,
+    inv,
+    W,
+    atol,
+    rtol,
+    maxiter,
+    divergence_rate,
+    rate_est,
+    rate_decay,
+    first_stop,
+    have_positions,
+    G,
+    dV,
+    r,
+    q,
+    F,
+    Rw,
+    Tw,
+    jf,
+    jt,
+    bt,
+    aux,
+    r_new,
+    q_new,
+    v_new,
+    w_new,
+    dq_new,
+    speed_limit,
+):
+    """One Newton attempt of a step, and the accepted state when it converges.
+
+    :func:`iterate` (its arguments) and, on ``CONVERGED`` only, :func:`finish_step` of the
+    velocities it found into ``r_new``, ``q_new``, ``v_new``, ``w_new``, ``dq_new``
+    (untouched otherwise): one compiled call for the common step. Returns :func:`iterate`'s
+    ``(status, iterations, rate, rate estimate)`` followed by :func:`check_state`'s
+    ``(kind, body, value)`` (``(0, -1, 0.0)`` when it did not converge).
+    """
+    status, it, rate, est = iterate(
+        V,
+        r_t,
+        q_n,
+        xi_t,
+        V_t,
+        gamma,
+        wind,
+        n_seg,
+        sp,
+        diam,
+        mass,
+        inertia,
+        madd,
+        jK,
+        jC,
+        att,
+        l0,
+        lk,
+        lc,
+        lo,
+        inv,
+        W,
+        atol,
+        rtol,
+        maxiter,
+        divergence_rate,
+        rate_est,
+        rate_decay,
+        first_stop,
+        have_positions,
+        G,
+        dV,
+        r,
+        q,
+        F,
+        Rw,
+        Tw,
+        jf,
+        jt,
+        bt,
+        aux,
+    )
+    if status != CONVERGED:
+        return status, it, rate, est, 0, -1, 0.0
+    kind, body, value = finish_step(
+        V, r_t, q_n, xi_t, gamma, r_new, q_new, v_new, w_new, dq_new, speed_limit
+    )
+    return status, it, rate, est, kind, body, value
 
 
 @njit(cache=True)
