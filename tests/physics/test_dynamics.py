@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from tether_sim.physics import newton as NW
 from tether_sim.physics.errors import SimulationError
 from tether_sim.physics.integrator import BDF2Integrator
 from tether_sim.physics.rotations import quat_exp, quat_mul
@@ -259,6 +260,33 @@ def test_divergence_is_reported_with_time_and_body():
     assert 'simulation failed at t = ' in msg
     assert any(w in msg for w in ('balloon', 'segment', 'Newton')), msg
     assert 0 < ei.value.t < 30
+
+
+def test_the_state_check_gives_the_verdict_of_the_scan_by_kinds():
+    # newton.check_state passes once over a finite state and hands anything else to the
+    # scan by kinds (every position, then every orientation, ...): the same verdict for
+    # non-finite values anywhere, finite ones whose sums overflow, and speeds over the limit.
+    rng = np.random.default_rng(3)
+    B = 5
+    states = [(rng.normal(size=(B, 3)), rng.normal(size=(B, 4)), rng.normal(size=(B, 6)))]
+    for a in range(3):
+        for b in (0, 2, B - 1):
+            for k in range(states[0][a].shape[1]):
+                for x in (math.nan, math.inf, -math.inf, 1e200, 1e308, 2e3):
+                    st = tuple(m.copy() for m in states[0])
+                    st[a][b, k] = x
+                    states.append(st)
+                    two = tuple(m.copy() for m in st)
+                    two[(a + 1) % 3][(b + 3) % B, 0] = math.nan
+                    states.append(two)
+    verdicts = set()
+    for r, q, V in states:
+        got = NW.check_state(r, q, V, 1e3)
+        want = NW._ordered_check(r, q, V, 1e3)
+        assert got[:2] == want[:2]
+        assert got[2] == want[2] or (math.isnan(got[2]) and math.isnan(want[2]))
+        verdicts.add(got[0])
+    assert verdicts == {0, 1, 2, 3, 4, 5}
 
 
 def _released_rod(axial_model: str) -> tuple[System, BDF2Integrator]:

@@ -323,8 +323,31 @@ def check_state(r, q, V, speed_limit):
 
     ``kind`` 0: none; 1-4: a non-finite position, orientation, velocity or angular
     velocity of ``body``; 5: ``body`` moves faster than ``speed_limit`` (``value`` is its
-    speed [m/s] or angular speed [rad/s]).
+    speed [m/s] or angular speed [rad/s]). One pass over the bodies while every value is
+    finite (a sum of them is finite only then); at the first one whose sums are not,
+    :func:`_ordered_check` gives the verdict.
     """
+    worst = -1
+    top = 0.0
+    for b in range(r.shape[0]):
+        x = r[b, 0] + r[b, 1] + r[b, 2] + q[b, 0] + q[b, 1] + q[b, 2] + q[b, 3]
+        lin = V[b, 0] ** 2 + V[b, 1] ** 2 + V[b, 2] ** 2
+        ang = V[b, 3] ** 2 + V[b, 4] ** 2 + V[b, 5] ** 2
+        if not (math.isfinite(x) and math.isfinite(lin) and math.isfinite(ang)):
+            # a non-finite value, or finite ones whose sum overflows
+            return _ordered_check(r, q, V, speed_limit)
+        s = max(math.sqrt(lin), math.sqrt(ang))
+        if s > top:
+            top = s
+            worst = b
+    if top > speed_limit:
+        return 5, worst, top
+    return 0, -1, 0.0
+
+
+@njit(cache=True)
+def _ordered_check(r, q, V, speed_limit):
+    """:func:`check_state` by kinds: every position first, then every orientation, ..."""
     B = r.shape[0]
     for kind in range(1, 5):
         for b in range(B):
