@@ -304,12 +304,11 @@ class BDF2Integrator:
                     return False, 'singular Newton matrix', 0
                 fresh = True
                 have_positions = False
-            Vc[:] = V
             # the rate estimate may stop Newton after one iteration for RATE_TRUST steps in
             # a row; then a step measures the rate again
             first_stop = FIRST_STOP if self._unmeasured < RATE_TRUST else 0.0
             status, it, rate, est, kind, body, value = NW.attempt(
-                Vc, r_t, st.q, xi_t, V_t, gamma, wind, *self._newton_args,
+                V, Vc, r_t, st.q, xi_t, V_t, gamma, wind, *self._newton_args,
                 self._rate_est, RATE_DECAY, first_stop, have_positions, *self._newton_work,
                 new.r, new.q, new.v, new.w, dq, SPEED_LIMIT,
             )  # fmt: skip

@@ -210,6 +210,7 @@ def iterate(
 
 @njit(cache=True)
 def attempt(
+    V_start,
     V,
     r_t,
     q_n,
@@ -260,12 +261,14 @@ def attempt(
 ):
     """One Newton attempt of a step, and the accepted state when it converges.
 
-    :func:`iterate` (its arguments) and, on ``CONVERGED`` only, :func:`finish_step` of the
-    velocities it found into ``r_new``, ``q_new``, ``v_new``, ``w_new``, ``dq_new``
-    (untouched otherwise): one compiled call for the common step. Returns :func:`iterate`'s
-    ``(status, iterations, rate, rate estimate)`` followed by :func:`check_state`'s
-    ``(kind, body, value)`` (``(0, -1, 0.0)`` when it did not converge).
+    :func:`iterate` (its arguments) from ``V = V_start`` and, on ``CONVERGED`` only,
+    :func:`finish_step` of the velocities it found into ``r_new``, ``q_new``, ``v_new``,
+    ``w_new``, ``dq_new`` (untouched otherwise): one compiled call for the common step.
+    Returns :func:`iterate`'s ``(status, iterations, rate, rate estimate)`` followed by
+    :func:`check_state`'s ``(kind, body, value)`` (``(0, -1, 0.0)`` when it did not
+    converge).
     """
+    V[:] = V_start
     status, it, rate, est = iterate(
         V,
         r_t,
