@@ -3,6 +3,7 @@
 Usage::
 
     python benchmarks/bench_sim_node.py [--n 320] [--seconds 20] [--record]
+                                        [--executor single|events]
 
 Runs the simulator node (case_c, N segments, the default rates of config/ros/sim_node.yaml:
 100 Hz stepping loop, 50 Hz state topics, 2 Hz markers, 1 Hz diagnostics) and the wind node
@@ -10,7 +11,13 @@ in one process at real-time factor 1, with a subscriber to every state topic in 
 process, and prints: per loop cycle, the CPU time of the process (median, p95) and the
 wall period (mean, std, p99 of |period - 10 ms|, i.e. timer jitter); the achieved real-time
 factor; and the CPU share of the machine. ``--record`` adds the in-process MCAP recorder of
-every topic (``tether-sim live --record``) and so measures its cost.
+every topic (``tether-sim live --record``) and so measures its cost. The per-cycle CPU is
+given twice: the process's (all its threads: Fast DDS's too) and the stepping loop's own
+thread's. ``--executor events`` spins the nodes with rclpy's experimental EventsExecutor
+instead of the SingleThreadedExecutor, to measure the executor's share; it is not what the
+nodes use (in this rclpy it fails with ``SystemError: null argument to internal routine``
+as soon as a callback that takes the message info, the wind node's command callback or
+the recorder's, receives a message, so ``--record`` with it fails at once).
 """
 
 from __future__ import annotations
@@ -48,6 +55,12 @@ def main() -> None:
     ap.add_argument('--n', type=int, default=320)
     ap.add_argument('--seconds', type=float, default=20.0)
     ap.add_argument('--record', action='store_true')
+    ap.add_argument(
+        '--executor',
+        choices=['single', 'events'],
+        default='single',
+        help="rclpy's SingleThreadedExecutor (default) or the experimental EventsExecutor",
+    )
     args = ap.parse_args()
 
     import rclpy
@@ -94,14 +107,22 @@ def main() -> None:
     cpus: list[float] = []
     orig = sim._tick
 
+    threads: list[float] = []
+
     def timed() -> None:
-        c0 = time.process_time()
+        c0, t0 = time.process_time(), time.thread_time()
         stamps.append(time.monotonic())
         orig()
+        threads.append(time.thread_time() - t0)
         cpus.append(time.process_time() - c0)
 
     sim.timer.callback = timed
-    ex = SingleThreadedExecutor(context=ctx)
+    if args.executor == 'events':
+        from rclpy.experimental import EventsExecutor
+
+        ex = EventsExecutor(context=ctx)
+    else:
+        ex = SingleThreadedExecutor(context=ctx)
     for n in nodes:
         ex.add_node(n)
     time.sleep(1.0)  # let the subscriber connect
@@ -122,6 +143,7 @@ def main() -> None:
     periods = [b - a for a, b in zip(stamps, stamps[1:], strict=False)][10:]
     dev = sorted(abs(p - 0.01) for p in periods)
     cpu_ms = sorted(1e3 * c for c in cpus[10:])
+    own_ms = sorted(1e3 * c for c in threads[10:])
     print(
         f'simulator node, case_c, N = {args.n}, {wall:.1f} s wall, '
         f'recorder {"on" if args.record else "off"}'
@@ -130,7 +152,12 @@ def main() -> None:
     print(f'  loop cycles                 {len(periods)} ({len(periods) / wall:.1f} Hz)')
     print(
         f'  stepping-loop CPU / cycle   median {statistics.median(cpu_ms):.3f} ms, '
-        f'p95 {cpu_ms[int(0.95 * len(cpu_ms))]:.3f} ms'
+        f'p95 {cpu_ms[int(0.95 * len(cpu_ms))]:.3f} ms (the process, all its threads, '
+        'during the cycle)'
+    )
+    print(
+        f'  ... its own thread          median {statistics.median(own_ms):.3f} ms, '
+        f'p95 {own_ms[int(0.95 * len(own_ms))]:.3f} ms, mean {statistics.mean(own_ms):.3f} ms'
     )
     print(
         f'  loop period                 mean {1e3 * statistics.mean(periods):.3f} ms, '
