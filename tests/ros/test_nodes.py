@@ -609,3 +609,40 @@ def test_wind_node_publishes_the_scenarios_turbulence(rclpy_context, tmp_path):
         np.testing.assert_allclose(at0[1:], batch.velocity(pts, 50.0)[0] + [5.0, 0, 0])
     finally:
         wind.destroy_node()
+
+
+def test_the_nodes_publishers_carry_no_qos_event_handlers(rclpy_context, tmp_path):
+    # Each QoS-event handler is a waitable that the executor rebuilds into its wait set at
+    # every wake-up (a third of the process's CPU with rclpy's two per endpoint). Only the
+    # subscriptions users feed keep rclpy's defaults (two each); rclpy's own parameter-event
+    # publisher has its two; the recorder keeps one per recorded topic (incompatible QoS).
+    from rclpy.event_handler import EventHandler
+    from rclpy.parameter import Parameter
+
+    from tether_msgs_bridge.recorder_node import RecorderNode
+    from tether_sim.wind_node import WindNode
+
+    def handlers(node: Any) -> int:
+        return sum(isinstance(w, EventHandler) for w in node.waitables)
+
+    sim = make_sim(rclpy_context)
+    wind = WindNode(
+        context=rclpy_context, parameter_overrides=[Parameter('scenario', value='case_b')]
+    )
+    rec = RecorderNode(
+        context=rclpy_context,
+        parameter_overrides=[
+            Parameter('output', value=str(tmp_path / 'r.mcap')),
+            Parameter('topic_regex', value='.*'),
+        ],
+    )
+    try:
+        assert len(list(sim.publishers)) > 15
+        assert handlers(sim) == 2 * len(list(sim.subscriptions)) + 2
+        # the volatile command subscription (defaults), the transient-local one (none)
+        assert handlers(wind) == 2 + 2 * (len(list(wind.subscriptions)) - 2) + 2
+        rec.record_now('/some/topic', 'std_msgs/msg/String', sim.pubs['/diagnostics'].qos_profile)
+        assert handlers(rec) == len(rec._recording_subs) + 2
+    finally:
+        for n in (sim, wind, rec):
+            n.destroy_node()

@@ -44,7 +44,7 @@ from rcl_interfaces.msg import (
     ParameterType,
 )
 from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import QoSRequestedIncompatibleQoSInfo, SubscriptionEventCallbacks
+from rclpy.event_handler import QoSRequestedIncompatibleQoSInfo
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (
@@ -56,6 +56,7 @@ from rclpy.qos import (
 )
 
 from tether_msgs_bridge.dedupe import Deduplicator
+from tether_msgs_bridge.events import no_subscription_events
 from tether_msgs_bridge.mcap_writer import (
     DEFAULT_CHUNK_SIZE,
     QosProfile,
@@ -306,7 +307,8 @@ class RecorderNode(Node):
         self._recording_subs[topic] = self._raw_subscription(topic, msg_class, qos)
 
     def _raw_subscription(self, topic: str, msg_class: Any, qos: QoSProfile) -> Any:
-        events = SubscriptionEventCallbacks(
+        # (an incompatible type cannot happen: it subscribes with the type it discovered)
+        events = no_subscription_events(
             incompatible_qos=functools.partial(self._on_incompatible, topic)
         )
         return self.create_subscription(

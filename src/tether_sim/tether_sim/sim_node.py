@@ -28,6 +28,7 @@ from std_srvs.srv import Trigger
 
 from tether_msgs_bridge import messages as M
 from tether_msgs_bridge import winch as W
+from tether_msgs_bridge.events import no_publisher_events
 from tether_msgs_bridge.gust import MAX_WIND_SPEED_M_S
 
 from .interface import LATCHED, SIM_SERVICES, STATE_TOPICS, WINCH_COMMAND, WINCH_STATE, WIND
@@ -179,7 +180,9 @@ class SimulatorNode(Node):
                     raise
                 continue  # an optional message package (tf2_msgs) that is not installed
             cls = getattr(module, topic.type.split('/')[-1])
-            self.pubs[topic.name] = self.create_publisher(cls, topic.name, topic.qos)
+            self.pubs[topic.name] = self.create_publisher(
+                cls, topic.name, topic.qos, event_callbacks=no_publisher_events()
+            )
         self.pub_clock = self.pubs.pop('/clock')
         if clock_mode == 'follow':
             self.destroy_publisher(self.pub_clock)
@@ -201,7 +204,10 @@ class SimulatorNode(Node):
             from std_srvs.srv import SetBool
 
             self.pubs[WINCH_STATE.name] = self.create_publisher(
-                JointState, WINCH_STATE.name, WINCH_STATE.qos
+                JointState,
+                WINCH_STATE.name,
+                WINCH_STATE.qos,
+                event_callbacks=no_publisher_events(),
             )
             self.sub_winch = self.create_subscription(
                 JointState, WINCH_COMMAND.name, self._on_winch_command, WINCH_COMMAND.qos

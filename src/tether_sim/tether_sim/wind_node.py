@@ -40,7 +40,6 @@ from typing import Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, String
@@ -48,6 +47,7 @@ from std_msgs.msg import Float64MultiArray, String
 from tether_msgs_bridge import gust as G
 from tether_msgs_bridge import messages as M
 from tether_msgs_bridge.dedupe import Deduplicator
+from tether_msgs_bridge.events import no_publisher_events, no_subscription_events
 
 from .interface import RELIABLE, WIND
 from .node_util import describe as _desc
@@ -238,17 +238,19 @@ class WindNode(Node):
             String, G.COMMAND_TOPIC, self._on_command, G.COMMAND_QOS(latched=False)
         )
         # volatile publishers cannot match this one (the other matches them): no warning
-        quiet = SubscriptionEventCallbacks(incompatible_qos=lambda _info: None)
         self.sub_latched = self.create_subscription(
             String,
             G.COMMAND_TOPIC,
             self._on_latched_command,
             G.COMMAND_QOS(latched=True),
-            event_callbacks=quiet,
+            event_callbacks=no_subscription_events(),
         )
-        self.pub = self.create_publisher(Float64MultiArray, gp('profile_topic').value, WIND.qos)
-        self.pub_status = self.create_publisher(String, G.STATUS_TOPIC, G.STATUS_QOS())
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
+        quiet = {'event_callbacks': no_publisher_events()}  # (tether_msgs_bridge.events)
+        self.pub = self.create_publisher(
+            Float64MultiArray, gp('profile_topic').value, WIND.qos, **quiet
+        )
+        self.pub_status = self.create_publisher(String, G.STATUS_TOPIC, G.STATUS_QOS(), **quiet)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE, **quiet)
         ns = self.get_namespace().strip('/')
         self.status_prefix = f'{ns}/tether_sim' if ns else 'tether_sim'
         self.timer = self.create_timer(1.0 / gp('publish_rate_hz').value, self._on_timer)
