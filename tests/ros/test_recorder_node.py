@@ -432,6 +432,9 @@ def test_recorder_takes_publishers_that_appear_later_with_incompatible_qos(
         # a duplicate would arrive with its original: give any straggler a moment
         _spin_until(ex, lambda: recorder.message_count > len(sent), 0.5)
         assert recorder._dedupe[topic].duplicates >= 5  # the latched publisher's, twice each
+        # the reliable fallback is kept when the best-effort one comes (destroying it would
+        # lose its queue and what publishers send before they match its successor)
+        assert len(recorder._fallback_subs[topic]) == 2
     finally:
         ex.shutdown()
         recorder.destroy_node()
@@ -441,3 +444,54 @@ def test_recorder_takes_publishers_that_appear_later_with_incompatible_qos(
             deserialize_message(m.data, String).data for _, _, m in make_reader(f).iter_messages()
         ]
     assert sorted(got) == sorted(sent)
+
+
+def test_record_now_latched_takes_what_was_sent_before_the_match_but_no_old_history(
+    rclpy_context: Context, tmp_path: Path
+) -> None:
+    """record_now(latched=True): a transient-local twin of the volatile subscription (for
+    commands a tool publishes as soon as it sees any subscriber); each message written once,
+    and what the publisher kept from before the recorder started is not written."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import String
+
+    from tether_msgs_bridge.recorder_node import RecorderNode
+
+    topic = f'/rec_{uuid.uuid4().hex[:8]}/commands'
+    output = tmp_path / 'latched.mcap'
+    talker = Node('latched_twin_talker', context=rclpy_context)
+    pub = talker.create_publisher(
+        String, topic, QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    )
+    pub.publish(String(data='from before'))
+    recorder = RecorderNode(
+        context=rclpy_context,
+        parameter_overrides=[
+            Parameter('output', value=str(output)),
+            Parameter('topics', value=['/unrelated']),
+        ],
+    )
+    recorder.record_now(topic, 'std_msgs/msg/String', QoSProfile(depth=10), latched=True)
+    ex = SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(recorder)
+    ex.add_node(talker)
+    try:
+        assert _spin_until(ex, lambda: pub.get_subscription_count() >= 2, STARTUP_TIMEOUT_S)
+        sent = [f'command {i}' for i in range(4)]
+        for text in sent:
+            pub.publish(String(data=text))
+        assert _spin_until(ex, lambda: recorder.message_count >= len(sent), STARTUP_TIMEOUT_S)
+        _spin_until(ex, lambda: recorder.message_count > len(sent), 0.5)  # stragglers
+        assert recorder._dedupe[topic].duplicates >= len(sent)  # both delivered them
+    finally:
+        ex.shutdown()
+        recorder.destroy_node()
+        talker.destroy_node()
+    with output.open('rb') as f:
+        records = list(make_reader(f).iter_messages())
+    got = [deserialize_message(m.data, String).data for _, _, m in records]
+    assert got == sent

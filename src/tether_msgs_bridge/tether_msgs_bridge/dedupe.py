@@ -38,7 +38,8 @@ class Deduplicator:
     """Remembers the last :data:`WINDOW` samples' keys; :meth:`first` is true once per key.
 
     A sample without a key (no message info) always passes: duplicates are then possible,
-    losses are not.
+    losses are not. Not thread-safe: both subscriptions must be served by one thread (a
+    SingleThreadedExecutor, or one mutually exclusive callback group), as the nodes are.
     """
 
     def __init__(self, window: int = WINDOW) -> None:

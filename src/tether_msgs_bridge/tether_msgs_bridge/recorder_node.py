@@ -205,8 +205,14 @@ class RecorderNode(Node):
         self._sub_qos: dict[str, QoSProfile] = {}
         self._msg_class: dict[str, Any] = {}
         # a second subscription per topic where a publisher's offer did not match the first
-        self._fallback_subs: dict[str, Any] = {}
+        # (at most two: reliable, then best effort; a replaced one is kept, since
+        # destroying it would lose what its queue holds and what the publishers send
+        # before they match its successor)
+        self._fallback_subs: dict[str, list[Any]] = {}
         self._fallback_qos: dict[str, QoSProfile] = {}
+        # transient-local twins of volatile record_now subscriptions (record_now(latched=))
+        self._latched_subs: list[Any] = []
+        self._started_ns = time.time_ns()
         self._dedupe: dict[str, Deduplicator] = {}
         self._skipped: set[str] = set()
         # wall-clock timers: under use_sim_time the node clock stands still until /clock
@@ -290,15 +296,47 @@ class RecorderNode(Node):
         if not self._writer.closed:
             self._writer.flush()
 
-    def record_now(self, topic: str, msg_type: str, qos: QoSProfile) -> None:
+    def record_now(
+        self, topic: str, msg_type: str, qos: QoSProfile, latched: bool = False
+    ) -> None:
         """Subscribe to ``topic`` now, before any publisher exists, with ``qos`` (for
-        short-lived publishers such as command-line tools, which discovery could miss)."""
+        short-lived publishers such as command-line tools, which discovery could miss).
+
+        ``latched``: with a volatile ``qos``, also subscribe transient-local (each message
+        written once). A volatile reader drops what a publisher sent before the two had
+        matched, and a command-line tool publishes as soon as it sees *a* subscriber; the
+        transient-local one receives that from the publisher's history. History older than
+        the recorder's start is not recorded."""
         topic = self.resolve_topic_name(topic)
         if topic in self._recording_subs:
             return
         msg_class = _message_class(msg_type)
         self._writer.add_topic(topic, msg_type, [QosProfile.from_rclpy(qos)])
         self._record(topic, msg_class, qos)
+        if latched and qos.durability == DurabilityPolicy.VOLATILE:
+            self._dedupe.setdefault(topic, Deduplicator())
+            tl = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=max(qos.depth, SUBSCRIPTION_DEPTH),
+                reliability=qos.reliability,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            )
+            # no event handler: the volatile subscription matches the volatile publishers
+            self._latched_subs.append(
+                self.create_subscription(
+                    msg_class,
+                    topic,
+                    functools.partial(self._on_latched_message, topic),
+                    tl,
+                    raw=True,
+                    event_callbacks=no_subscription_events(),
+                )
+            )
+
+    def _on_latched_message(self, topic: str, data: bytes, info: dict[str, int]) -> None:
+        if int((info or {}).get('source_timestamp') or 0) < self._started_ns:
+            return  # history from before this recording
+        self._on_message(topic, data, info)
 
     def _record(self, topic: str, msg_class: Any, qos: QoSProfile) -> None:
         """The (first) recording subscription of ``topic``."""
@@ -348,11 +386,9 @@ class RecorderNode(Node):
         if topic in self._fallback_qos and self._fallback_qos[topic] == qos:
             return  # it matches already (another event for the same publisher)
         self._dedupe.setdefault(topic, Deduplicator())
-        old = self._fallback_subs.get(topic)
-        self._fallback_subs[topic] = self._raw_subscription(topic, self._msg_class[topic], qos)
+        sub = self._raw_subscription(topic, self._msg_class[topic], qos)
+        self._fallback_subs.setdefault(topic, []).append(sub)
         self._fallback_qos[topic] = qos
-        if old is not None:  # the new one is up first: nothing is missed in between
-            self.destroy_subscription(old)
         self.get_logger().info(
             f'{topic}: a publisher offers an incompatible {policy.name.lower()}; also '
             f'recording it {qos.reliability.name.lower()}, volatile (each message once)'
@@ -383,10 +419,12 @@ class RecorderNode(Node):
             print(f'[{self.get_name()}] {text}', file=sys.stderr)
 
     def destroy_node(self) -> None:
-        for sub in (*self._recording_subs.values(), *self._fallback_subs.values()):
+        fallbacks = [sub for subs in self._fallback_subs.values() for sub in subs]
+        for sub in (*self._recording_subs.values(), *fallbacks, *self._latched_subs):
             self.destroy_subscription(sub)
         self._recording_subs.clear()
         self._fallback_subs.clear()
+        self._latched_subs.clear()
         self.close()
         super().destroy_node()
 

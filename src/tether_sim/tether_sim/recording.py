@@ -172,12 +172,15 @@ def live_recorder(context: Any, path: str | Path, sc: Scenario) -> Any:
     )
 
     # subscribe up front to what the nodes will publish, so nothing from t = 0 on is
-    # missed, and to the gust commands, which come from short-lived tools (tether-gust,
-    # scripts; volatile, which matches any publisher)
+    # missed, and to the commands, which come from short-lived tools (tether-gust,
+    # tether-winch, scripts): volatile, which matches any publisher, and for the gust
+    # commands (whose publishers are transient-local) transient-local too, which receives
+    # what such a tool sent before it had discovered the recorder
     winch = (WINCH_STATE, WINCH_COMMAND) if sc.winch is not None else ()
     for topic in (*STATE_TOPICS.values(), WIND, GUST_COMMAND, GUST_STATUS, *winch):
         if available(topic):
-            rec.record_now(topic.name, topic.type, topic.qos)
+            latched = topic.name == GUST_COMMAND.name
+            rec.record_now(topic.name, topic.type, topic.qos, latched=latched)
     meta, scen = run_metadata(sc, 'live')
     rec.add_metadata('tether_sim', meta)
     rec.add_attachment('scenario.json', scen, 'application/json')

@@ -228,11 +228,12 @@ class WindNode(Node):
         self._last_refusal_log = -math.inf
         self._refusals_logged = 0
 
-        # The command subscriptions come before the status publisher: a client that sees
-        # the status publisher (GustClient.wait_for_wind_node) then knows they exist. (It
-        # also sees the recorder's command subscription, which can come first: a command
-        # sent then reaches the transient-local subscription as history, which is why
-        # history counts from the node's start.)
+        # The command subscriptions come before the status publisher, so that on one host
+        # a client that sees the status publisher (GustClient.wait_for_wind_node) mostly
+        # sees them too; DDS announces publishers and subscriptions separately, so it is
+        # not guaranteed. A command the client sends before it has discovered them (it may
+        # have seen the recorder's command subscription) reaches the transient-local one as
+        # history, which is why history counts from the node's start, not from here.
         self._dedupe = Deduplicator(window=2 * G.QUEUE_DEPTH)  # both queues full, apart
         self.sub = self.create_subscription(
             String, G.COMMAND_TOPIC, self._on_command, G.COMMAND_QOS(latched=False)

@@ -2,7 +2,9 @@
 
 :class:`tether_sim.physics.integrator.BDF2Integrator` decides steps, Jacobian refreshes
 and retries in Python; everything it does per Newton iteration is here, in numba, so an
-iteration is one residual (:func:`.kernels.residual`), one block-tridiagonal solve
+iteration is one residual (:func:`.kernels.residual`: the positions by
+:func:`.kernels.advance`, skipped on the first iteration of an attempt where the set-up's
+predicted positions are reused, then :func:`.kernels.residual_at`), one block-tridiagonal solve
 (:func:`.blocktri.solve`) and the convergence test, with no Python or LAPACK call in
 between. A step is two compiled calls: :func:`begin_step` (history, predictor and the
 predicted positions, where the integrator then evaluates the step's wind) and
