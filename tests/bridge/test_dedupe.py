@@ -34,3 +34,11 @@ def test_the_window_is_bounded() -> None:
     assert len(d._seen) == 3
     assert not d.first(info(1, 5), 'x')  # recent: remembered
     assert d.first(info(1, 1), 'x')  # forgotten beyond the window
+
+
+def test_history_is_what_was_sent_before_a_nodes_start() -> None:
+    from tether_msgs_bridge.dedupe import sent_before, source_time_ns
+
+    assert source_time_ns(info(10, 1)) == 10 and source_time_ns(None) == 0
+    assert sent_before(info(9, 1), 10) and not sent_before(info(10, 1), 10)
+    assert sent_before(None, 10)  # no timestamp: counted as history

@@ -15,10 +15,24 @@ from __future__ import annotations
 from collections import OrderedDict
 from typing import Any
 
-__all__ = ['Deduplicator', 'sample_key']
+__all__ = ['Deduplicator', 'sample_key', 'sent_before', 'source_time_ns']
 
 #: Samples remembered per topic: far more than two subscriptions' queues can hold apart.
 WINDOW = 4096
+
+
+def source_time_ns(info: dict[str, Any] | None) -> int:
+    """The sample's source timestamp [ns, the publisher's wall clock]; 0 when the
+    middleware gave none."""
+    return int((info or {}).get('source_timestamp') or 0)
+
+
+def sent_before(info: dict[str, Any] | None, t_ns: int) -> bool:
+    """Whether a sample was sent before ``t_ns`` (``time.time_ns()`` of a node's start):
+    history a transient-local subscription receives from a publisher, not meant for this
+    node. Exact on one host or with synchronised clocks; a sample without a timestamp
+    counts as history."""
+    return source_time_ns(info) < t_ns
 
 
 def sample_key(info: dict[str, Any] | None, data: Any) -> tuple[int, int, int] | None:
@@ -27,7 +41,7 @@ def sample_key(info: dict[str, Any] | None, data: Any) -> tuple[int, int, int] |
     safe). ``data`` is the payload (bytes of a raw subscription, or a message field)."""
     if not info:
         return None
-    ts = int(info.get('source_timestamp') or 0)
+    ts = source_time_ns(info)
     seq = int(info.get('publication_sequence_number') or 0)
     if ts <= 0 and seq <= 0:
         return None

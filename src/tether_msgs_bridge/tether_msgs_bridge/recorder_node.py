@@ -55,7 +55,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-from tether_msgs_bridge.dedupe import Deduplicator
+from tether_msgs_bridge.dedupe import Deduplicator, sent_before, source_time_ns
 from tether_msgs_bridge.events import no_subscription_events
 from tether_msgs_bridge.mcap_writer import (
     DEFAULT_CHUNK_SIZE,
@@ -282,7 +282,7 @@ class RecorderNode(Node):
 
     def _on_message(self, topic: str, data: bytes, info: dict[str, int]) -> None:
         log_time = self.get_clock().now().nanoseconds
-        publish_time = int(info.get('source_timestamp', 0) or 0) if info else 0
+        publish_time = source_time_ns(info)
         if self._writer.closed:
             return
         dedupe = self._dedupe.get(topic)
@@ -323,18 +323,13 @@ class RecorderNode(Node):
             )
             # no event handler: the volatile subscription matches the volatile publishers
             self._latched_subs.append(
-                self.create_subscription(
-                    msg_class,
-                    topic,
-                    functools.partial(self._on_latched_message, topic),
-                    tl,
-                    raw=True,
-                    event_callbacks=no_subscription_events(),
+                self._raw_subscription(
+                    topic, msg_class, tl, self._on_latched_message, no_subscription_events()
                 )
             )
 
     def _on_latched_message(self, topic: str, data: bytes, info: dict[str, int]) -> None:
-        if int((info or {}).get('source_timestamp') or 0) < self._started_ns:
+        if sent_before(info, self._started_ns):
             return  # history from before this recording
         self._on_message(topic, data, info)
 
@@ -344,15 +339,25 @@ class RecorderNode(Node):
         self._sub_qos[topic] = qos
         self._recording_subs[topic] = self._raw_subscription(topic, msg_class, qos)
 
-    def _raw_subscription(self, topic: str, msg_class: Any, qos: QoSProfile) -> Any:
-        # (an incompatible type cannot happen: it subscribes with the type it discovered)
-        events = no_subscription_events(
-            incompatible_qos=functools.partial(self._on_incompatible, topic)
-        )
+    def _raw_subscription(
+        self,
+        topic: str,
+        msg_class: Any,
+        qos: QoSProfile,
+        on_message: Any = None,
+        events: Any = None,
+    ) -> Any:
+        """A raw recording subscription: to :meth:`_on_message` (or ``on_message``), with
+        only the incompatible-QoS handler that adds a fallback (or ``events``; an
+        incompatible type cannot happen: it subscribes with the type it discovered)."""
+        if events is None:
+            events = no_subscription_events(
+                incompatible_qos=functools.partial(self._on_incompatible, topic)
+            )
         return self.create_subscription(
             msg_class,
             topic,
-            functools.partial(self._on_message, topic),
+            functools.partial(on_message or self._on_message, topic),
             qos,
             raw=True,
             event_callbacks=events,

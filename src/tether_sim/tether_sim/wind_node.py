@@ -46,7 +46,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from tether_msgs_bridge import gust as G
 from tether_msgs_bridge import messages as M
-from tether_msgs_bridge.dedupe import Deduplicator
+from tether_msgs_bridge.dedupe import Deduplicator, sent_before
 from tether_msgs_bridge.events import no_publisher_events, no_subscription_events
 
 from .interface import RELIABLE, WIND
@@ -450,7 +450,7 @@ class WindNode(Node):
             )
 
     def _on_latched_command(self, msg: String, info: dict[str, Any]) -> None:
-        if int((info or {}).get('source_timestamp') or 0) < self._started_ns:
+        if sent_before(info, self._started_ns):
             self.history_ignored += 1  # sent before this node started: not a command to it
             return
         self._on_command(msg, info)
