@@ -302,25 +302,20 @@ _SIM_STATE_SERVER = textwrap.dedent("""
 """)
 
 
-#: A request unanswered this long is sent again [s]: service_is_ready() can be true while
-#: the server's response writer has not yet matched the client's response reader, and Fast
-#: DDS then drops the response after 100 ms (the discovery race of ros2/rmw_fastrtps#842;
-#: seen once in CI here). These requests are idempotent.
-RESEND_S = 2.0
-
-
 def _call(executor: Any, client: Any, request: Any, child: subprocess.Popen[str]) -> Any:
-    deadline = time.monotonic() + TIMEOUT_S
-    while True:
-        future = client.call_async(request)
-        resend = min(deadline, time.monotonic() + RESEND_S)
-        while not future.done() and time.monotonic() < resend and child.poll() is None:
+    # sent again while unanswered: the discovery race can drop a response (seen once in CI)
+    from tether_msgs_bridge.services import call_idempotent
+
+    def wait(cond: Any, seconds: float) -> bool:
+        end = time.monotonic() + seconds
+        while not cond() and time.monotonic() < end:
+            assert child.poll() is None, 'the server process exited'
             executor.spin_once(timeout_sec=0.05)
-        if future.done() or time.monotonic() >= deadline or child.poll() is not None:
-            break
-        client.remove_pending_request(future)
-    assert future.done(), 'no response within the timeout'
-    return future.result()
+        return bool(cond())
+
+    answer = call_idempotent(client, request, TIMEOUT_S, wait)
+    assert answer is not None, 'no response within the timeout'
+    return answer
 
 
 def test_simulation_interfaces_services_between_processes(rclpy_context: Context) -> None:

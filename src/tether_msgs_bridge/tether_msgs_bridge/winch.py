@@ -29,6 +29,8 @@ import math
 import time
 from typing import Any
 
+from tether_msgs_bridge.services import call_idempotent
+
 COMMAND_TOPIC = 'winch/command'
 STATE_TOPIC = 'winch/state'
 BRAKE_SERVICE = 'winch/set_brake'
@@ -93,10 +95,6 @@ def state_message(stamp_s: float, paid_out_m: float, speed_m_s: float, tension_n
         velocity=[float(speed_m_s)],
         effort=[float(tension_n)],
     )
-
-
-#: An unanswered brake request is sent again after this long [s].
-BRAKE_RESEND_S = 2.0
 
 
 def COMMAND_QOS() -> Any:  # noqa: N802 - an rclpy QoSProfile, built lazily
@@ -167,19 +165,15 @@ class WinchClient:
         """Engage or release the brake; returns the service's (success, message)."""
         if not self._brake.wait_for_service(timeout_sec=timeout_s):
             raise TimeoutError(f'no {self._brake.srv_name} service within {timeout_s} s')
-        # Sent again while unanswered (the brake request is idempotent): the service can be
-        # ready before its response writer has matched this client's response reader, and
-        # Fast DDS then drops the response (ros2/rmw_fastrtps#842).
-        end = time.monotonic() + timeout_s
-        while True:
-            fut = self._brake.call_async(self._SetBool.Request(data=bool(engaged)))
-            wait = min(BRAKE_RESEND_S, end - time.monotonic())
-            if self._wait(fut.done, max(0.0, wait), spin):
-                break
-            self._brake.remove_pending_request(fut)
-            if time.monotonic() >= end:
-                raise TimeoutError(f'no answer from {self._brake.srv_name} within {timeout_s} s')
-        res = fut.result()
+        # sent again while unanswered (idempotent), as the discovery race can drop a response
+        res = call_idempotent(
+            self._brake,
+            self._SetBool.Request(data=bool(engaged)),
+            timeout_s,
+            lambda cond, seconds: self._wait(cond, seconds, spin),
+        )
+        if res is None:
+            raise TimeoutError(f'no answer from {self._brake.srv_name} within {timeout_s} s')
         return bool(res.success), str(res.message)
 
     def wait_for_state(self, timeout_s: float = 10.0, spin: bool = True) -> Any:
