@@ -378,6 +378,30 @@ def _spin_until(executor: Any, cond: Any, timeout_s: float) -> bool:
     return cond()
 
 
+def _in_process_recorder(
+    context: Context, output: Path, topics: list[str], *others: Any, **params: Any
+) -> tuple[Any, Any]:
+    """A RecorderNode of ``topics`` writing ``output``, and an executor with it and
+    ``others`` (nodes)."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from tether_msgs_bridge.recorder_node import RecorderNode
+
+    recorder = RecorderNode(
+        context=context,
+        parameter_overrides=[
+            Parameter('output', value=str(output)),
+            Parameter('topics', value=topics),
+            *(Parameter(k, value=v) for k, v in params.items()),
+        ],
+    )
+    ex = SingleThreadedExecutor(context=context)
+    for node in (recorder, *others):
+        ex.add_node(node)
+    return recorder, ex
+
+
 def test_recorder_takes_publishers_that_appear_later_with_incompatible_qos(
     rclpy_context: Context, tmp_path: Path
 ) -> None:
@@ -385,14 +409,10 @@ def test_recorder_takes_publishers_that_appear_later_with_incompatible_qos(
     publisher (as ``ros2 topic pub``) and a best-effort one that appear later are recorded
     too, and every message once, although two subscriptions then deliver the first
     publisher's messages."""
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
-    from rclpy.parameter import Parameter
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import String
-
-    from tether_msgs_bridge.recorder_node import RecorderNode
 
     topic = f'/rec_{uuid.uuid4().hex[:8]}/commands'
     output = tmp_path / 'mixed.mcap'
@@ -401,17 +421,9 @@ def test_recorder_takes_publishers_that_appear_later_with_incompatible_qos(
         String, topic, QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     )
     latched.publish(String(data='latched 0'))
-    recorder = RecorderNode(
-        context=rclpy_context,
-        parameter_overrides=[
-            Parameter('output', value=str(output)),
-            Parameter('topics', value=[topic]),
-            Parameter('discovery_period_s', value=0.05),
-        ],
+    recorder, ex = _in_process_recorder(
+        rclpy_context, output, [topic], talker, discovery_period_s=0.05
     )
-    ex = SingleThreadedExecutor(context=rclpy_context)
-    ex.add_node(recorder)
-    ex.add_node(talker)
     try:
         assert _spin_until(ex, lambda: recorder.message_count == 1, STARTUP_TIMEOUT_S)
         assert recorder._sub_qos[topic].durability == DurabilityPolicy.TRANSIENT_LOCAL
@@ -452,14 +464,10 @@ def test_record_now_latched_takes_what_was_sent_before_the_match_but_no_old_hist
     """record_now(latched=True): a transient-local twin of the volatile subscription (for
     commands a tool publishes as soon as it sees any subscriber); each message written once,
     and what the publisher kept from before the recorder started is not written."""
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
-    from rclpy.parameter import Parameter
     from rclpy.qos import DurabilityPolicy, QoSProfile
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import String
-
-    from tether_msgs_bridge.recorder_node import RecorderNode
 
     topic = f'/rec_{uuid.uuid4().hex[:8]}/commands'
     output = tmp_path / 'latched.mcap'
@@ -468,17 +476,8 @@ def test_record_now_latched_takes_what_was_sent_before_the_match_but_no_old_hist
         String, topic, QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     )
     pub.publish(String(data='from before'))
-    recorder = RecorderNode(
-        context=rclpy_context,
-        parameter_overrides=[
-            Parameter('output', value=str(output)),
-            Parameter('topics', value=['/unrelated']),
-        ],
-    )
+    recorder, ex = _in_process_recorder(rclpy_context, output, ['/unrelated'], talker)
     recorder.record_now(topic, 'std_msgs/msg/String', QoSProfile(depth=10), latched=True)
-    ex = SingleThreadedExecutor(context=rclpy_context)
-    ex.add_node(recorder)
-    ex.add_node(talker)
     try:
         assert _spin_until(ex, lambda: pub.get_subscription_count() >= 2, STARTUP_TIMEOUT_S)
         sent = [f'command {i}' for i in range(4)]
